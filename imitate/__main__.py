@@ -1,0 +1,5 @@
+"""``python -m imitate`` runs the command-line interface."""
+
+from imitate.cli import app
+
+app()

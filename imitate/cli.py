@@ -1,0 +1,170 @@
+"""The ``imitate`` command line: parse, call a stage, print.  No logic lives here.
+
+Stage modules are imported inside the commands so that ``imitate --help`` and ``imitate tasks``
+stay fast.  Every expected failure (bad input, missing or corrupt files) is an ``ImitateError``
+or ``ValueError`` and is printed as one line with exit code 1, never a traceback.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Annotated, Any, TypeVar
+
+import typer
+
+from imitate.runs import ImitateError
+from imitate.tasks import TASKS, UnknownTaskError, get_task
+
+app = typer.Typer(
+    add_completion=False,
+    no_args_is_help=True,
+    help="Regenerate the experiments of GAIL (Ho & Ermon 2016): experts, data, BC/FEM/GTAL/GAIL.",
+)
+
+F = TypeVar("F", bound=Callable[..., Any])
+ResultsOpt = Annotated[Path, typer.Option("--results", help="Results directory.")]
+
+
+def _fail(msg: str) -> None:
+    typer.echo(f"error: {msg}", err=True)
+    raise typer.Exit(code=1)
+
+
+def clean_errors(fn: F) -> F:
+    """Turn expected failures into one line on stderr and exit code 1."""
+
+    @functools.wraps(fn)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        try:
+            return fn(*args, **kwargs)
+        except UnknownTaskError as e:
+            _fail(str(e.args[0]))
+        except (ImitateError, ValueError) as e:
+            _fail(str(e))
+        except KeyboardInterrupt:
+            typer.echo("interrupted; rerun the same command to resume", err=True)
+            raise typer.Exit(code=130) from None
+
+    return wrapper  # type: ignore[return-value]
+
+
+def _positive(name: str, value: int | None) -> None:
+    if value is not None and value <= 0:
+        raise ImitateError(f"{name} must be positive, got {value}")
+
+
+@app.command("tasks")
+def tasks_cmd() -> None:
+    """Print the task registry: the paper's per-task settings and our deviations."""
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title="imitate tasks (values from SPEC.md and the paper's App. B)")
+    for col in (
+        "task",
+        "env (paper)",
+        "cap",
+        "obs",
+        "act",
+        "sub",
+        "sizes",
+        "runs",
+        "Table 2 iters x pairs",
+        "expert budget",
+        "notes",
+    ):
+        table.add_column(col, overflow="fold")
+    for t in TASKS.values():
+        table.add_row(
+            t.name,
+            f"{t.env_id} ({t.paper_env_id})",
+            str(t.horizon),
+            f"{t.obs_dim}" + (f" ({t.paper_obs_dim})" if t.obs_dim != t.paper_obs_dim else ""),
+            f"{t.act_dim} {'discrete' if t.discrete else 'cont.'}",
+            str(t.subsample_every),
+            ",".join(map(str, t.dataset_sizes)),
+            str(t.seeds),
+            f"{t.imitation_iters} ({t.paper_iters}) x {t.steps_per_iter}",
+            f"{t.expert_iters} x {t.expert_batch}",
+            "; ".join(t.notes) or "-",
+        )
+    Console(width=max(160, Console().width)).print(table)
+
+
+@app.command("train-expert")
+@clean_errors
+def train_expert_cmd(
+    task: Annotated[str, typer.Argument(help="Task name (see `imitate tasks`).")],
+    iterations: Annotated[int | None, typer.Option(help="TRPO iterations.")] = None,
+    batch_size: Annotated[int | None, typer.Option(help="Pairs per iteration.")] = None,
+    seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
+    results: ResultsOpt = Path("results"),
+    set_: Annotated[
+        list[str] | None, typer.Option("--set", help="TRPO override KEY=VALUE.")
+    ] = None,
+    force: Annotated[bool, typer.Option(help="Start over, discarding any checkpoint.")] = False,
+) -> None:
+    """Train TASK's expert with the paper's TRPO on the true reward (resumes if interrupted)."""
+    t = get_task(task)
+    _positive("--iterations", iterations)
+    _positive("--batch-size", batch_size)
+    from imitate.expert import train_expert
+
+    record = train_expert(t, results, seed, iterations, batch_size, set_ or [], force)
+    typer.echo(
+        f"{task} expert: {record['mean']:.2f} +/- {record['std']:.2f} over {record['episodes']} "
+        f"deterministic rollouts -> {results / 'experts' / task}"
+    )
+
+
+@app.command("evaluate")
+@clean_errors
+def evaluate_cmd(
+    task: Annotated[str, typer.Argument(help="Task name.")],
+    policy: Annotated[
+        Path | None, typer.Option(help="Policy file (default: TASK's expert).")
+    ] = None,
+    episodes: Annotated[int, typer.Option(help="Rollouts.")] = 50,
+    stochastic: Annotated[bool, typer.Option(help="Sample actions instead of the mode.")] = False,
+    random: Annotated[bool, typer.Option("--random", help="Uniform random actions.")] = False,
+    seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
+    results: ResultsOpt = Path("results"),
+    json_out: Annotated[Path | None, typer.Option("--json", help="Also write the record.")] = None,
+) -> None:
+    """Score a saved policy (or the uniform-random policy) on TASK by its true return."""
+    t = get_task(task)
+    _positive("--episodes", episodes)
+    if random and policy is not None:
+        raise ImitateError("--random and --policy exclude each other")
+    import torch
+
+    from imitate.expert import evaluation, load_policy
+    from imitate.rollout import Sampler, evaluate
+    from imitate.runs import write_json
+
+    torch.set_num_threads(1)
+    sampler = Sampler(t)
+    if random:
+        actor, what = sampler.random_actor(), "random"
+    else:
+        path = policy or results / "experts" / task / "policy.pt"
+        pol, _ = load_policy(path, t)
+        actor, what = pol.actor(deterministic=not stochastic), str(path)
+    ev = evaluate(sampler, actor, episodes, seed)
+    record = evaluation(ev.returns, ev.lengths, policy=what, stochastic=stochastic, seed=seed)
+    if json_out is not None:
+        write_json(json_out, record)
+    typer.echo(json.dumps({k: record[k] for k in ("policy", "mean", "std", "episodes")}))
+
+
+def main() -> None:
+    """Entry point for ``python -m imitate``."""
+    app(prog_name="imitate")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

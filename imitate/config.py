@@ -1,0 +1,107 @@
+"""Hyperparameters as frozen dataclasses, with the paper code's defaults (SPEC.md sections 2-3).
+
+Nothing here is filled in at run time; derived quantities are properties.  The stages build a
+config from the task registry and record it, whole, in each run's ``config.json``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+
+@dataclass(frozen=True, slots=True)
+class TRPOConfig:
+    """TRPO with the paper's value-function trust region (SPEC.md sections 2, 3, 8)."""
+
+    iterations: int = 301
+    """Iterations 0..iterations-1 (Ho's ``--max_iter``)."""
+    batch_size: int = 5000
+    """Complete trajectories are sampled until at least this many pairs (``--min_total_sa``)."""
+    hidden: tuple[int, ...] = (100, 100)
+    """Policy and value hidden layers, tanh (SPEC.md section 2)."""
+    gamma: float = 0.995
+    """Discount (``--discount``; App. B)."""
+    lam: float = 0.97
+    """GAE lambda (``--lam``; App. B)."""
+    max_kl: float = 0.01
+    """Policy trust region, mean KL(old || new) (``--policy_max_kl``)."""
+    cg_damping: float = 0.1
+    """Damping added to the Fisher-vector product (``--policy_cg_damping``)."""
+    cg_iters: int = 10
+    """Conjugate-gradient iterations (``optim.py:92``)."""
+    fvp_subsample: float = 0.1
+    """Fraction of the batch, drawn with replacement, for Fisher products (``optim.py:112``)."""
+    ls_accept_ratio: float = 0.1
+    """Line search accepts when improvement >= ratio x linear prediction (``optim.py:99``)."""
+    ls_shrink: float = 0.5
+    """Line-search step shrink factor."""
+    ls_max_backtracks: int = 10
+    """Line-search tries."""
+    kl_wall: float = 2.0
+    """The objective counts as -inf once KL > kl_wall x max_kl."""
+    vf_max_kl: float = 0.01
+    """Value trust region: mean squared change of standardised predictions (``--vf_max_kl``)."""
+    vf_cg_damping: float = 0.1
+    """Value CG damping (``--vf_cg_damping``)."""
+    causal_entropy: float = 0.0
+    """Causal-entropy weight: reward bonus -lambda log pi(a|s) (``--policy_ent_reg``)."""
+    bootstrap_truncation: bool = False
+    """Bootstrap V at the episode cap; the paper treats the cap as terminal (``rl.py:247``)."""
+    num_envs: int = 16
+    """Environments stepped together; one policy forward serves all of them."""
+
+    def __post_init__(self) -> None:
+        if self.iterations <= 0:
+            raise ValueError(f"iterations must be positive, got {self.iterations}")
+        if self.batch_size <= 0:
+            raise ValueError(f"batch size must be positive, got {self.batch_size}")
+        if self.num_envs <= 0:
+            raise ValueError(f"num_envs must be positive, got {self.num_envs}")
+        if not 0 < self.fvp_subsample <= 1:
+            raise ValueError(f"fvp_subsample must be in (0, 1], got {self.fvp_subsample}")
+        if self.max_kl <= 0 or self.vf_max_kl <= 0:
+            raise ValueError("max_kl and vf_max_kl must be positive")
+        if self.causal_entropy < 0:
+            raise ValueError(f"causal entropy weight must be >= 0, got {self.causal_entropy}")
+
+    @property
+    def env_steps(self) -> int:
+        """Nominal env-step budget (the sampler overshoots slightly to finish trajectories)."""
+        return self.iterations * self.batch_size
+
+
+def to_dict(cfg: Any) -> dict[str, Any]:
+    """A JSON-ready dict of a config dataclass (tuples become lists)."""
+    return dataclasses.asdict(cfg)
+
+
+def apply_overrides(cfg: Any, overrides: list[str]) -> Any:
+    """Apply ``key=value`` strings to a frozen config with ``dataclasses.replace``.
+
+    The value is parsed with the field's current type, so ``max_kl=0.02`` gives a float.
+    """
+    changes: dict[str, Any] = {}
+    fields = {f.name: f for f in dataclasses.fields(cfg)}
+    for item in overrides:
+        key, sep, raw = item.partition("=")
+        key = key.strip().removeprefix("trpo.")
+        if not sep or key not in fields:
+            raise ValueError(
+                f"bad override {item!r}; expected KEY=VALUE with KEY in {list(fields)}"
+            )
+        current = getattr(cfg, key)
+        try:
+            if isinstance(current, bool):
+                if raw.lower() not in ("true", "false", "1", "0"):
+                    raise ValueError(raw)
+                value: Any = raw.lower() in ("true", "1")
+            elif isinstance(current, tuple):
+                value = tuple(int(x) for x in raw.split(",") if x)
+            else:
+                value = type(current)(raw)
+        except ValueError:
+            raise ValueError(f"bad value in override {item!r}") from None
+        changes[key] = value
+    return dataclasses.replace(cfg, **changes)

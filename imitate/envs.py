@@ -1,0 +1,56 @@
+"""Environment construction: the Gymnasium env of each task, checked against the registry.
+
+The paper used no env wrappers (SPEC.md section 1.1): observations and rewards go to the models
+raw.  The sampler steps the unwrapped env and enforces the task's episode cap itself, which skips
+Gymnasium's per-step wrapper and checker overhead; ``make_env`` returns the ordinary wrapped env
+(with the same cap) for users.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import gymnasium as gym
+import numpy as np
+
+from imitate.tasks import Task
+
+BACKENDS = ("gymnasium",)
+
+
+def make_env(task: Task) -> gym.Env:
+    """The task's Gymnasium env with the paper's episode cap, spaces checked against ``task``."""
+    with warnings.catch_warnings():
+        # CartPole-v0 is "out of date" for Gymnasium but it is the paper's env.
+        warnings.simplefilter("ignore")
+        env = gym.make(task.env_id, max_episode_steps=task.horizon, disable_env_checker=True)
+    check_spaces(task, env)
+    return env
+
+
+def make_raw_env(task: Task) -> gym.Env:
+    """The unwrapped env: the caller enforces ``task.horizon``."""
+    return make_env(task).unwrapped
+
+
+def check_spaces(task: Task, env: gym.Env) -> None:
+    """Raise ``ValueError`` if the env's spaces differ from the registry's dimensions."""
+    obs_shape = env.observation_space.shape
+    if obs_shape != (task.obs_dim,):
+        raise ValueError(f"{task.env_id}: observation shape {obs_shape}, expected {task.obs_dim}")
+    space = env.action_space
+    if task.discrete:
+        if not isinstance(space, gym.spaces.Discrete) or int(space.n) != task.act_dim:
+            raise ValueError(
+                f"{task.env_id}: action space {space}, expected {task.act_dim} actions"
+            )
+    elif not isinstance(space, gym.spaces.Box) or space.shape != (task.act_dim,):
+        raise ValueError(f"{task.env_id}: action space {space}, expected Box({task.act_dim})")
+
+
+def action_bounds(env: gym.Env) -> tuple[np.ndarray, np.ndarray] | None:
+    """Low and high of a Box action space (for uniform random actions), or None if discrete."""
+    space = env.action_space
+    if isinstance(space, gym.spaces.Box):
+        return space.low.astype(np.float64), space.high.astype(np.float64)
+    return None

@@ -1,0 +1,246 @@
+"""Stage 1: train an expert with TRPO on the true reward (paper App. B, Table 1; SPEC.md 8).
+
+``train_expert`` writes ``results/experts/TASK/``: ``config.json`` first, ``progress.csv`` and
+``timing.csv`` as it goes, ``checkpoint.pt`` after every iteration (so a killed run resumes where
+it stopped, bit-identically), then ``policy.pt`` and, last, ``eval.json`` (the completion marker).
+``save_policy`` / ``load_policy`` are the one policy file format, used by every later stage.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import io
+import pickle
+import time
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from imitate.config import TRPOConfig, apply_overrides, to_dict
+from imitate.costs import EnvReward
+from imitate.display import ProgressDisplay
+from imitate.nets import Policy, ValueNet, make_policy, policy_spec
+from imitate.rollout import Sampler, evaluate
+from imitate.runs import (
+    CSVLog,
+    ImitateError,
+    atomic_write_bytes,
+    ensure_writable,
+    expert_dir,
+    provenance,
+    read_json,
+    write_json,
+)
+from imitate.tasks import Task
+from imitate.trpo import TrainState, train
+
+TIMING_KEYS = ("sample_s", "update_s")
+
+
+def expert_config(
+    task: Task,
+    iterations: int | None = None,
+    batch_size: int | None = None,
+    overrides: list[str] | None = None,
+) -> TRPOConfig:
+    """The paper's expert TRPO settings for ``task`` (SPEC.md section 8), optionally changed."""
+    cfg = TRPOConfig(
+        iterations=task.expert_iters if iterations is None else iterations,
+        batch_size=task.expert_batch if batch_size is None else batch_size,
+        hidden=task.expert_hidden,
+        lam=task.expert_lam,
+        cg_damping=task.expert_cg_damping,
+        vf_cg_damping=task.expert_cg_damping,
+    )
+    return apply_overrides(cfg, overrides or [])
+
+
+def save_policy(path: Path, policy: Policy, task: Task) -> None:
+    """Write a policy file that evaluation can load with no training state."""
+    buf = io.BytesIO()
+    torch.save({"task": task.name, "spec": policy_spec(policy), "state": policy.state_dict()}, buf)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def load_policy(path: Path, task: Task | None = None) -> tuple[Policy, str]:
+    """Load a policy file; returns the policy and its task name.  Bad files raise ImitateError."""
+    blob = _load_torch(path)
+    try:
+        policy = make_policy(**{**blob["spec"], "hidden": tuple(blob["spec"]["hidden"])})
+        policy.load_state_dict(blob["state"])
+        name = str(blob["task"])
+    except (KeyError, TypeError, RuntimeError) as e:
+        raise ImitateError(f"{path} is not an imitate policy file: {e}") from None
+    if task is not None:
+        if name != task.name:
+            raise ImitateError(f"{path} is a policy for {name!r}, not {task.name!r}")
+        if policy.obs_dim != task.obs_dim or policy.act_dim != task.act_dim:
+            raise ImitateError(f"{path} has the wrong dimensions for {task.name}")
+    return policy, name
+
+
+def _load_torch(path: Path) -> dict[str, Any]:
+    if not path.is_file():
+        raise ImitateError(f"missing file: {path}")
+    try:
+        blob = torch.load(path, map_location="cpu", weights_only=True)
+    except (
+        RuntimeError,
+        EOFError,
+        OSError,
+        pickle.UnpicklingError,
+        zipfile.BadZipFile,
+        ValueError,
+    ) as e:
+        raise ImitateError(f"corrupt file {path}: {str(e).splitlines()[0]}") from None
+    if not isinstance(blob, dict):
+        raise ImitateError(f"corrupt file {path}: not a dict")
+    return blob
+
+
+def evaluation(returns: np.ndarray, lengths: np.ndarray, **extra: Any) -> dict[str, Any]:
+    """The ``eval.json`` record of a set of rollouts."""
+    return {
+        "returns": [float(r) for r in returns],
+        "lengths": [int(n) for n in lengths],
+        "mean": float(np.mean(returns)),
+        "std": float(np.std(returns)),
+        "episodes": len(returns),
+        **extra,
+    }
+
+
+def train_expert(
+    task: Task,
+    results: Path,
+    seed: int = 0,
+    iterations: int | None = None,
+    batch_size: int | None = None,
+    overrides: list[str] | None = None,
+    force: bool = False,
+) -> dict[str, Any]:
+    """Train (or resume, or skip if done) ``task``'s expert; returns its ``eval.json`` record."""
+    torch.set_num_threads(1)
+    cfg = expert_config(task, iterations, batch_size, overrides)
+    out = expert_dir(results, task.name)
+    ensure_writable(out)
+    config = {
+        "task": task.name,
+        "algo": "expert",
+        "seed": seed,
+        "env_id": task.env_id,
+        "trpo": to_dict(cfg),
+        "task_spec": dataclasses.asdict(task),
+        **provenance(),
+    }
+    eval_path, ckpt_path = out / "eval.json", out / "checkpoint.pt"
+    if force:
+        for name in ("eval.json", "checkpoint.pt", "policy.pt", "progress.csv", "timing.csv"):
+            (out / name).unlink(missing_ok=True)
+    if eval_path.exists() and (out / "config.json").exists():
+        old = read_json(out / "config.json")
+        if old.get("trpo") == config["trpo"] and old.get("seed") == seed:
+            return read_json(eval_path)
+    torch.manual_seed(seed)
+    policy = make_policy(task.obs_dim, task.act_dim, task.discrete, cfg.hidden)
+    state = TrainState(policy, ValueNet(task.obs_dim, cfg.hidden), EnvReward())
+    rows: list[dict[str, Any]] = []
+    timing: list[dict[str, Any]] = []
+    if ckpt_path.exists():
+        rows, timing = _resume(ckpt_path, state, cfg, seed)
+    eval_path.unlink(missing_ok=True)
+    write_json(out / "config.json", config)
+    progress, timing_log = CSVLog(out / "progress.csv", rows), CSVLog(out / "timing.csv", timing)
+    sampler = Sampler(task, cfg.num_envs)
+    with ProgressDisplay(f"expert {task.name}", cfg.iterations, state.iteration) as display:
+
+        def log(st: TrainState, row: dict[str, float]) -> None:
+            prow = {k: v for k, v in row.items() if k not in TIMING_KEYS}
+            secs = row["sample_s"] + row["update_s"]
+            trow = {
+                "iter": row["iter"],
+                **{k: row[k] for k in TIMING_KEYS},
+                "steps_per_s": (prow["env_steps"] - (rows[-1]["env_steps"] if rows else 0))
+                / max(secs, 1e-9),
+            }
+            rows.append(prow)
+            timing.append(trow)
+            _save_checkpoint(ckpt_path, st, cfg, seed, rows, timing)
+            progress.append(prow)
+            timing_log.append(trow)
+            display.update(
+                st.iteration,
+                {
+                    "return": prow["return_mean"],
+                    "kl": prow["kl"],
+                    "entropy": prow["entropy"],
+                    "steps/s": trow["steps_per_s"],
+                },
+            )
+
+        train(state, sampler, cfg, seed, log)
+    save_policy(out / "policy.pt", policy, task)
+    t0 = time.perf_counter()
+    ev = evaluate(sampler, policy.actor(deterministic=True), task.eval_trajs, seed)
+    record = evaluation(
+        ev.returns,
+        ev.lengths,
+        deterministic=True,
+        seed=seed,
+        env_steps=state.env_steps,
+        eval_s=time.perf_counter() - t0,
+        train_s=float(sum(t["sample_s"] + t["update_s"] for t in timing)),
+    )
+    write_json(eval_path, record)
+    return record
+
+
+def _save_checkpoint(
+    path: Path,
+    st: TrainState,
+    cfg: TRPOConfig,
+    seed: int,
+    rows: list[dict[str, Any]],
+    timing: list[dict[str, Any]],
+) -> None:
+    buf = io.BytesIO()
+    torch.save(
+        {
+            "trpo": to_dict(cfg),
+            "seed": seed,
+            "iteration": st.iteration,
+            "env_steps": st.env_steps,
+            "policy": st.policy.state_dict(),
+            "value": st.value.state_dict(),
+            "cost": st.cost.state_dict(),
+            "rows": rows,
+            "timing": timing,
+        },
+        buf,
+    )
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def _resume(
+    path: Path, st: TrainState, cfg: TRPOConfig, seed: int
+) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    """Restore ``st`` from a checkpoint made with the same config (a larger budget is allowed)."""
+    blob = _load_torch(path)
+    try:
+        old = dict(blob["trpo"])
+        same = {**old, "iterations": cfg.iterations} == to_dict(cfg)
+        if not same or blob["seed"] != seed or blob["iteration"] > cfg.iterations:
+            raise ImitateError(
+                f"checkpoint {path} was made with another config or seed; rerun with --force "
+                "to start over"
+            )
+        st.policy.load_state_dict(blob["policy"])
+        st.value.load_state_dict(blob["value"])
+        st.cost.load_state_dict(blob["cost"])
+        st.iteration, st.env_steps = int(blob["iteration"]), int(blob["env_steps"])
+        return list(blob["rows"]), list(blob["timing"])
+    except (KeyError, TypeError, RuntimeError) as e:
+        raise ImitateError(f"corrupt checkpoint {path}: {e}; rerun with --force") from None

@@ -1,0 +1,180 @@
+"""Sampling complete trajectories from many environments stepped together (SPEC.md section 3).
+
+One numpy policy forward serves every env at each step; per-env buffers are preallocated to the
+episode cap, so the hot loop makes no per-step Python objects beyond what ``env.step`` returns.
+``terminated`` (the env said done) and ``truncated`` (the task's cap) are recorded separately;
+what to do with truncation is the learner's decision (the paper: cap = terminal).
+
+Randomness is reseeded from ``(seed, call index)`` at every call, so a batch is a function of the
+policy's weights and that pair alone.  That is what makes interrupted runs resume bit-identically.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from imitate.envs import action_bounds, make_raw_env
+from imitate.nets import Actor
+from imitate.tasks import Task
+
+
+@dataclass(frozen=True, slots=True)
+class Batch:
+    """Complete trajectories, concatenated.  N = total pairs, K = trajectories."""
+
+    obs: np.ndarray
+    """(N, obs_dim) float32: the observation each action was taken in."""
+    acts: np.ndarray
+    """(N, act_dim) float64, or (N,) int64 for discrete actions."""
+    rewards: np.ndarray
+    """(N,) float64: the true env rewards."""
+    time: np.ndarray
+    """(N,) int64: step index within its trajectory."""
+    lengths: np.ndarray
+    """(K,) int64."""
+    terminated: np.ndarray
+    """(K,) bool: the env ended the episode (otherwise the cap truncated it)."""
+    final_obs: np.ndarray
+    """(K, obs_dim) float32: the observation after each trajectory's last action."""
+
+    def __post_init__(self) -> None:
+        n = int(self.lengths.sum())
+        for name in ("obs", "acts", "rewards", "time"):
+            if len(getattr(self, name)) != n:
+                raise ValueError(f"Batch.{name} has {len(getattr(self, name))} rows, expected {n}")
+        if len(self.terminated) != len(self.lengths) or len(self.final_obs) != len(self.lengths):
+            raise ValueError("Batch per-trajectory arrays disagree in length")
+
+    @property
+    def num_steps(self) -> int:
+        """Total pairs N."""
+        return int(self.lengths.sum())
+
+    @property
+    def starts(self) -> np.ndarray:
+        """(K,) index of each trajectory's first pair."""
+        return np.concatenate([[0], np.cumsum(self.lengths)[:-1]]).astype(np.int64)
+
+    @property
+    def returns(self) -> np.ndarray:
+        """(K,) undiscounted true return of each trajectory."""
+        return np.add.reduceat(self.rewards, self.starts) if len(self.lengths) else np.zeros(0)
+
+
+class Sampler:
+    """``num_envs`` unwrapped envs of one task, stepped in lockstep; the cap is enforced here."""
+
+    def __init__(self, task: Task, num_envs: int = 16):
+        """Build the envs (checked against the registry's spaces)."""
+        self.task = task
+        self.envs = [make_raw_env(task) for _ in range(num_envs)]
+        self.bounds = action_bounds(self.envs[0])
+        self.calls = 0
+
+    def random_actor(self) -> Actor:
+        """Uniform random actions, the paper's random policy (``print_env_randreturn.py``)."""
+        n, bounds = self.task.act_dim, self.bounds
+
+        def act(obs: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+            if bounds is None:
+                return rng.integers(0, n, size=len(obs))
+            return rng.uniform(bounds[0], bounds[1], size=(len(obs), len(bounds[0])))
+
+        return act
+
+    def sample(
+        self,
+        actor: Actor,
+        seed: int | tuple[int, ...],
+        min_steps: int | None = None,
+        episodes: int | None = None,
+    ) -> Batch:
+        """Complete trajectories: until at least ``min_steps`` pairs, or exactly ``episodes``.
+
+        New episodes start only while the quota is unmet, and every started episode is
+        finished (as Ho's sampler finishes pending rollouts), so short episodes are not
+        over-represented.  ``seed`` fixes env resets and action noise.
+        """
+        if (min_steps is None) == (episodes is None):
+            raise ValueError("give exactly one of min_steps and episodes")
+        task, envs = self.task, self.envs
+        n_envs, horizon, obs_dim = len(envs), task.horizon, task.obs_dim
+        seq = np.random.SeedSequence(list(np.atleast_1d(seed)))
+        rng = np.random.default_rng(seq)
+        env_seeds = seq.spawn(1)[0].generate_state(n_envs)
+        act_shape = () if task.discrete else (task.act_dim,)
+        act_dtype = np.int64 if task.discrete else np.float64
+        obs_buf = np.zeros((n_envs, horizon, obs_dim), np.float32)
+        act_buf = np.zeros((n_envs, horizon, *act_shape), act_dtype)
+        rew_buf = np.zeros((n_envs, horizon), np.float64)
+        cur = np.zeros((n_envs, obs_dim), np.float32)
+        t = np.zeros(n_envs, np.int64)
+        active = np.zeros(n_envs, bool)
+        out: list[tuple[int, int, bool, np.ndarray]] = []  # (env, length, terminated, final)
+        pieces: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        started = steps = 0
+
+        done_len = [0, 0]  # sum and count of finished lengths
+
+        def want_more() -> bool:
+            if min_steps is None:
+                return started < episodes
+            # Project what the running episodes will still add (at the mean finished length),
+            # so the batch overshoots ``min_steps`` by about one episode, not one per env.
+            mean_len = done_len[0] / done_len[1] if done_len[1] else horizon
+            pending = np.maximum(mean_len - t[active], 1.0).sum()
+            return steps + pending < min_steps
+
+        def start(i: int, first: bool) -> None:
+            nonlocal started
+            obs, _ = envs[i].reset(seed=int(env_seeds[i]) if first else None)
+            cur[i] = obs
+            t[i] = 0
+            active[i] = True
+            started += 1
+
+        for i in range(n_envs):
+            if want_more():
+                start(i, first=True)
+        while active.any():
+            idx = np.flatnonzero(active)
+            acts = actor(cur[idx], rng)
+            for j, i in enumerate(idx):
+                a = acts[j]
+                ti = t[i]
+                obs_buf[i, ti] = cur[i]
+                act_buf[i, ti] = a
+                o, r, term, _, _ = envs[i].step(a if not task.discrete else int(a))
+                rew_buf[i, ti] = r
+                cur[i] = o
+                t[i] = ti + 1
+                steps += 1
+                if term or ti + 1 >= horizon:
+                    n = ti + 1
+                    pieces.append(
+                        (obs_buf[i, :n].copy(), act_buf[i, :n].copy(), rew_buf[i, :n].copy())
+                    )
+                    out.append((i, n, bool(term), cur[i].copy()))
+                    active[i] = False
+                    done_len[0] += n
+                    done_len[1] += 1
+                    if want_more():
+                        start(i, first=False)
+        self.calls += 1
+        lengths = np.array([o[1] for o in out], np.int64)
+        return Batch(
+            obs=np.concatenate([p[0] for p in pieces]),
+            acts=np.concatenate([p[1] for p in pieces]),
+            rewards=np.concatenate([p[2] for p in pieces]),
+            time=np.concatenate([np.arange(n) for n in lengths]).astype(np.int64),
+            lengths=lengths,
+            terminated=np.array([o[2] for o in out], bool),
+            final_obs=np.stack([o[3] for o in out]).astype(np.float32),
+        )
+
+
+def evaluate(sampler: Sampler, actor: Actor, episodes: int, seed: int) -> Batch:
+    """Exactly ``episodes`` complete rollouts of ``actor`` (deterministic or not: the caller's)."""
+    return sampler.sample(actor, seed=(seed, 0xE7A1), episodes=episodes)

@@ -1,0 +1,159 @@
+"""Run directories on disk: paths, atomic writes, provenance (package versions, git revision).
+
+Every write goes to a temporary file in the same directory and is then renamed over the target
+(``os.replace`` is atomic on POSIX), so a killed process never leaves a half-written file.  No
+torch or gym imports here: the report reads results through this module alone.
+"""
+
+from __future__ import annotations
+
+import csv
+import importlib.metadata
+import json
+import math
+import os
+import platform
+import subprocess
+import tempfile
+from pathlib import Path
+from typing import Any
+
+
+class ImitateError(Exception):
+    """A problem with the user's input or files; the CLI prints it as one line and exits 1."""
+
+
+def atomic_write_bytes(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` via a temporary file and a rename."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _json_default(obj: Any) -> Any:
+    if hasattr(obj, "item"):
+        return obj.item()
+    if hasattr(obj, "tolist"):
+        return obj.tolist()
+    if isinstance(obj, Path):
+        return str(obj)
+    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
+
+
+def write_json(path: Path, obj: Any) -> None:
+    """Atomically write ``obj`` as indented JSON."""
+    text = json.dumps(obj, indent=2, default=_json_default, allow_nan=True)
+    atomic_write_bytes(path, (text + "\n").encode())
+
+
+def read_json(path: Path) -> Any:
+    """Read a JSON file, raising ``ImitateError`` naming the file if it is missing or corrupt."""
+    try:
+        return json.loads(path.read_text())
+    except FileNotFoundError:
+        raise ImitateError(f"missing file: {path}") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise ImitateError(f"corrupt JSON in {path}: {e}") from None
+
+
+def write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
+    """Atomically write ``rows`` (dicts with the same keys) as CSV."""
+    if not rows:
+        atomic_write_bytes(path, b"")
+        return
+    lines = [",".join(rows[0])]
+    lines += [",".join(_fmt(r[k]) for k in rows[0]) for r in rows]
+    atomic_write_bytes(path, ("\n".join(lines) + "\n").encode())
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, float):
+        return repr(v) if math.isfinite(v) else str(v)
+    return str(v)
+
+
+class CSVLog:
+    """An append-only CSV, flushed after every row, so a half-finished run can be plotted."""
+
+    def __init__(self, path: Path, rows: list[dict[str, Any]]):
+        """Start ``path`` afresh (atomically) with the rows already done."""
+        write_csv(path, rows)
+        self.path = path
+        self.keys = list(rows[0]) if rows else None
+
+    def append(self, row: dict[str, Any]) -> None:
+        """Append one row and flush it to disk."""
+        with self.path.open("a") as f:
+            if self.keys is None:
+                self.keys = list(row)
+                f.write(",".join(self.keys) + "\n")
+            f.write(",".join(_fmt(row[k]) for k in self.keys) + "\n")
+            f.flush()
+            os.fsync(f.fileno())
+
+
+def read_csv(path: Path) -> list[dict[str, str]]:
+    """Read a CSV into a list of string dicts."""
+    with path.open() as f:
+        return list(csv.DictReader(f))
+
+
+def git_revision() -> str:
+    """The git revision of the source tree, with ``-dirty`` if it has uncommitted changes."""
+    root = Path(__file__).resolve().parent.parent
+    try:
+        rev = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, timeout=10
+        )
+        if rev.returncode != 0:
+            return "unknown"
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no", "--", "imitate"],
+            cwd=root,
+            capture_output=True,
+            text=True,
+            timeout=10,
+        )
+        return rev.stdout.strip() + ("-dirty" if dirty.stdout.strip() else "")
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def package_versions() -> dict[str, str]:
+    """Versions of Python and of the packages that change numbers."""
+    out = {"python": platform.python_version(), "platform": platform.platform()}
+    for name in ("imitate", "torch", "numpy", "gymnasium", "mujoco", "envpool"):
+        try:
+            out[name] = importlib.metadata.version(name)
+        except importlib.metadata.PackageNotFoundError:
+            pass
+    return out
+
+
+def provenance() -> dict[str, Any]:
+    """What every ``config.json`` records besides the config: versions and git revision."""
+    return {"git_revision": git_revision(), "versions": package_versions()}
+
+
+def ensure_writable(directory: Path) -> None:
+    """Create ``directory`` and check that files can be written in it."""
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=directory, prefix=".probe.", suffix=".tmp")
+        os.close(fd)
+        os.unlink(tmp)
+    except OSError as e:
+        raise ImitateError(f"results directory {directory} is not writable: {e.strerror}") from None
+
+
+def expert_dir(results: Path, task: str) -> Path:
+    """Directory of a task's expert."""
+    return results / "experts" / task

@@ -1,0 +1,352 @@
+"""TRPO exactly as the paper's code ran it (SPEC.md sections 2-3; Ho's ``policyopt/optim.py``).
+
+The pieces are pure functions with exact tests: ``gae``, ``discounted_returns``,
+``conjugate_gradient``, ``fisher_vector_product`` and ``line_search``.  ``trust_region_step``
+combines them for both the policy (KL trust region) and the value function (the paper fits V by
+one trust-region step on the MSE, with the mean squared change of its standardised predictions as
+the constraint).  ``train`` is the one loop behind experts, FEM, GTAL and GAIL; only the cost
+learner changes.  It does no I/O: a ``log`` callback receives every iteration.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from torch.nn.utils import parameters_to_vector, vector_to_parameters
+
+from imitate.config import TRPOConfig
+from imitate.costs import CostLearner
+from imitate.nets import Policy, ValueNet
+from imitate.rollout import Batch, Sampler
+
+
+def gae(
+    rewards: np.ndarray, values: np.ndarray, last_value: float, gamma: float, lam: float
+) -> np.ndarray:
+    """Generalised advantage estimates of one trajectory (Schulman et al. 2016).
+
+    Args:
+        rewards: (T,) rewards r_0..r_{T-1}.
+        values: (T,) V(s_0)..V(s_{T-1}).
+        last_value: V(s_T) after the last step: 0 when the episode terminated (and, in the
+            paper, also when the cap truncated it); V(s_T) to bootstrap a truncation.
+        gamma: discount.
+        lam: GAE lambda.
+
+    Returns:
+        (T,) advantages A_t = sum_k (gamma lam)^k delta_{t+k}.
+    """
+    next_values = np.append(values[1:], last_value)
+    deltas = rewards + gamma * next_values - values
+    return discounted_returns(deltas, 0.0, gamma * lam)
+
+
+def discounted_returns(rewards: np.ndarray, last_value: float, gamma: float) -> np.ndarray:
+    """(T,) returns-to-go sum_k gamma^k r_{t+k} + gamma^(T-t) last_value."""
+    out = np.empty(len(rewards), np.float64)
+    acc = float(last_value)
+    for t in range(len(rewards) - 1, -1, -1):
+        acc = rewards[t] + gamma * acc
+        out[t] = acc
+    return out
+
+
+def conjugate_gradient(
+    avp: Callable[[torch.Tensor], torch.Tensor],
+    b: torch.Tensor,
+    iters: int = 10,
+    residual_tol: float = 1e-10,
+) -> torch.Tensor:
+    """Approximately solve A x = b for symmetric positive-definite A, given x -> A x.
+
+    ``iters`` iterations from x = 0 (Ho: scipy's CG with ``maxiter=10``).
+    """
+    x = torch.zeros_like(b)
+    r = b.clone()
+    p = b.clone()
+    rr = r @ r
+    for _ in range(iters):
+        if rr <= residual_tol:
+            break
+        ap = avp(p)
+        alpha = rr / (p @ ap)
+        x += alpha * p
+        r -= alpha * ap
+        rr_new = r @ r
+        p = r + (rr_new / rr) * p
+        rr = rr_new
+    return x
+
+
+def fisher_vector_product(
+    kl: torch.Tensor, params: list[torch.nn.Parameter]
+) -> Callable[[torch.Tensor], torch.Tensor]:
+    """V -> H v, with H the Hessian of ``kl`` (a scalar built from ``params``) at ``params``.
+
+    For kl = mean KL(pi_old || pi_theta) evaluated at theta = theta_old this is the Fisher
+    information matrix.  The first derivative is built once and reused for every product.
+    """
+    grads = torch.autograd.grad(kl, params, create_graph=True)
+    flat = torch.cat([g.reshape(-1) for g in grads])
+
+    def product(v: torch.Tensor) -> torch.Tensor:
+        hv = torch.autograd.grad(flat @ v, params, retain_graph=True)
+        return torch.cat([h.reshape(-1) for h in hv]).detach()
+
+    return product
+
+
+def line_search(
+    f: Callable[[torch.Tensor], float],
+    x0: torch.Tensor,
+    f0: float,
+    full_step: torch.Tensor,
+    expected_improve: float,
+    accept_ratio: float = 0.1,
+    shrink: float = 0.5,
+    max_backtracks: int = 10,
+) -> tuple[torch.Tensor, float]:
+    """Backtracking line search maximising ``f`` (Ho's ``btlinesearch``, ``optim.py:18-45``).
+
+    Tries x0 + t full_step for t = 1, shrink, shrink^2, ... (``max_backtracks`` tries) and takes
+    the first with f(x) - f0 >= accept_ratio t expected_improve.  ``f`` returns -inf beyond the
+    KL wall, so such steps are never accepted.
+
+    Returns:
+        The accepted point and its t, or (x0, 0.0) if no try was accepted.
+    """
+    t = 1.0
+    for _ in range(max_backtracks):
+        x = x0 + t * full_step
+        fx = f(x)
+        if math.isfinite(fx) and fx - f0 >= accept_ratio * t * expected_improve:
+            return x, t
+        t *= shrink
+    return x0, 0.0
+
+
+@dataclass(frozen=True, slots=True)
+class StepStats:
+    """What one trust-region step did."""
+
+    improvement: float
+    """Objective after minus before."""
+    constraint: float
+    """The constraint (mean KL, or mean squared prediction change) after the step."""
+    step_frac: float
+    """The accepted line-search fraction t (0: rejected or skipped)."""
+
+
+def trust_region_step(
+    params: list[torch.nn.Parameter],
+    objective: Callable[[], torch.Tensor],
+    constraint: Callable[[], torch.Tensor],
+    constraint_sub: Callable[[], torch.Tensor],
+    max_kl: float,
+    damping: float,
+    cfg: TRPOConfig,
+) -> StepStats:
+    """One natural-gradient step on ``params`` maximising ``objective`` (SPEC.md section 3).
+
+    Solves (H + damping I) x = g by CG with H the Hessian of ``constraint_sub`` (the constraint
+    on a random subsample), scales the step to 1/2 s^T (H + damping I) s = max_kl, then line
+    searches with ``objective`` counted -inf where ``constraint`` > kl_wall x max_kl.
+    """
+    obj0 = objective()
+    g = torch.cat([x.reshape(-1) for x in torch.autograd.grad(obj0, params)])
+    f0 = obj0.item()
+    if g.abs().max().item() < 1e-6:  # Ho skips tiny gradients (optim.py)
+        return StepStats(0.0, 0.0, 0.0)
+    hvp = fisher_vector_product(constraint_sub(), params)
+
+    def avp(v: torch.Tensor) -> torch.Tensor:
+        return hvp(v) + damping * v
+
+    x = conjugate_gradient(avp, g, cfg.cg_iters)
+    shs = 0.5 * (x @ avp(x)).item()
+    if not shs > 0:
+        return StepStats(0.0, 0.0, 0.0)
+    full_step = x * math.sqrt(max_kl / shs)
+    expected = (g @ full_step).item()
+    x0 = parameters_to_vector(params).detach()
+    wall = cfg.kl_wall * max_kl
+
+    @torch.no_grad()
+    def f(xnew: torch.Tensor) -> float:
+        vector_to_parameters(xnew, params)
+        return objective().item() if constraint().item() <= wall else -math.inf
+
+    xnew, t = line_search(
+        f, x0, f0, full_step, expected, cfg.ls_accept_ratio, cfg.ls_shrink, cfg.ls_max_backtracks
+    )
+    vector_to_parameters(xnew, params)
+    with torch.no_grad():
+        return StepStats(objective().item() - f0, constraint().item(), t)
+
+
+def trpo_step(
+    policy: Policy, batch: Batch, advantages: np.ndarray, cfg: TRPOConfig, rng: np.random.Generator
+) -> dict[str, float]:
+    """The policy step: maximise mean(ratio x advantage) s.t. mean KL(old || new) <= max_kl."""
+    obs = torch.as_tensor(batch.obs)
+    acts = torch.as_tensor(batch.acts, dtype=torch.long if policy.discrete else torch.float32)
+    adv = torch.as_tensor(advantages, dtype=torch.float32)
+    with torch.no_grad():
+        old = policy.dist_params(obs)
+        old_logp = policy.log_prob(old, acts)
+    sub = torch.as_tensor(rng.integers(0, len(obs), max(1, round(cfg.fvp_subsample * len(obs)))))
+    obs_sub, old_sub = obs[sub], old[sub]
+
+    def surrogate() -> torch.Tensor:
+        return (torch.exp(policy.log_prob(policy.dist_params(obs), acts) - old_logp) * adv).mean()
+
+    stats = trust_region_step(
+        list(policy.parameters()),
+        surrogate,
+        lambda: policy.kl(old, policy.dist_params(obs)).mean(),
+        lambda: policy.kl(old_sub, policy.dist_params(obs_sub)).mean(),
+        cfg.max_kl,
+        cfg.cg_damping,
+        cfg,
+    )
+    with torch.no_grad():
+        entropy = policy.entropy(policy.dist_params(obs)).mean().item()
+    return {
+        "kl": stats.constraint,
+        "entropy": entropy,
+        "surr_gain": stats.improvement,
+        "step_frac": stats.step_frac,
+    }
+
+
+def fit_value(
+    value: ValueNet,
+    obs: np.ndarray,
+    time_frac: np.ndarray,
+    targets: np.ndarray,
+    cfg: TRPOConfig,
+    rng: np.random.Generator,
+) -> dict[str, float]:
+    """One trust-region step of V on standardised targets (``rl.py:441-458``)."""
+    value.obsnorm.update(obs)
+    value.target_norm.update(targets.reshape(-1, 1))
+    obs_t = torch.as_tensor(obs)
+    tf = torch.as_tensor(time_frac, dtype=torch.float32)
+    y = value.target_norm(torch.as_tensor(targets, dtype=torch.float32).reshape(-1, 1)).squeeze(-1)
+    with torch.no_grad():
+        old = value(obs_t, tf)
+    sub = torch.as_tensor(rng.integers(0, len(obs), max(1, round(cfg.fvp_subsample * len(obs)))))
+    mse_before = ((old - y) ** 2).mean().item()
+    stats = trust_region_step(
+        list(value.net.parameters()),
+        lambda: -((value(obs_t, tf) - y) ** 2).mean(),
+        lambda: ((value(obs_t, tf) - old) ** 2).mean(),
+        lambda: ((value(obs_t[sub], tf[sub]) - old[sub]) ** 2).mean(),
+        cfg.vf_max_kl,
+        cfg.vf_cg_damping,
+        cfg,
+    )
+    return {"vf_mse": mse_before, "vf_mse_after": mse_before - stats.improvement}
+
+
+@dataclass
+class TrainState:
+    """Everything a TRPO run carries from one iteration to the next (checkpointed whole)."""
+
+    policy: Policy
+    value: ValueNet
+    cost: CostLearner
+    iteration: int = 0
+    env_steps: int = 0
+
+
+def advantages_and_targets(
+    batch: Batch, rewards: np.ndarray, value: ValueNet, task_horizon: int, cfg: TRPOConfig
+) -> tuple[np.ndarray, np.ndarray]:
+    """GAE advantages (N,) and discounted value targets (N,) for every trajectory of ``batch``.
+
+    Truncation is terminal unless ``cfg.bootstrap_truncation`` (the paper: terminal).
+    """
+    values = value.predict(batch.obs, batch.time / task_horizon)
+    last = np.zeros(len(batch.lengths))
+    if cfg.bootstrap_truncation:
+        cut = ~batch.terminated
+        if cut.any():
+            last[cut] = value.predict(batch.final_obs[cut], batch.lengths[cut] / task_horizon)
+    adv = np.empty(batch.num_steps)
+    targets = np.empty(batch.num_steps)
+    for k, (s, n) in enumerate(zip(batch.starts, batch.lengths, strict=True)):
+        sl = slice(s, s + n)
+        adv[sl] = gae(rewards[sl], values[sl], last[k], cfg.gamma, cfg.lam)
+        targets[sl] = discounted_returns(rewards[sl], last[k], cfg.gamma)
+    return adv, targets
+
+
+def train(
+    state: TrainState,
+    sampler: Sampler,
+    cfg: TRPOConfig,
+    seed: int,
+    log: Callable[[TrainState, dict[str, float]], None],
+) -> TrainState:
+    """Run TRPO iterations ``state.iteration .. cfg.iterations - 1`` (SPEC.md section 4 order).
+
+    Each iteration: sample with the stochastic policy; reward from the current cost learner
+    (+ causal-entropy bonus); GAE with the current V; TRPO step; update the policy's obs-norm;
+    update the cost learner; refit V on the new reward.  Every batch is seeded by
+    (seed, iteration), so resuming from a checkpoint reproduces an uninterrupted run.
+    """
+    policy, value, cost, horizon = state.policy, state.value, state.cost, sampler.task.horizon
+    if state.iteration == 0 and policy.obsnorm.count.item() == 0:
+        # Experts: an extra batch only to initialise the obs-norm (SPEC.md section 8).
+        init = sampler.sample(policy.actor(), seed=(seed, 0), min_steps=cfg.batch_size)
+        policy.obsnorm.update(init.obs)
+        state.env_steps += init.num_steps
+    while state.iteration < cfg.iterations:
+        it = state.iteration
+        t0 = time.perf_counter()
+        rng = np.random.default_rng([seed, 1, it])
+        batch = sampler.sample(policy.actor(), seed=(seed, 2, it), min_steps=cfg.batch_size)
+        t1 = time.perf_counter()
+        rewards = cost.reward(batch)
+        if cfg.causal_entropy > 0:  # bonus -lambda log pi(a|s), pre-update policy (SPEC 3)
+            rewards = rewards - cfg.causal_entropy * _log_prob(policy, batch)
+        adv, _ = advantages_and_targets(batch, rewards, value, horizon, cfg)
+        adv = (adv - adv.mean()) / (adv.std() + 1e-8)  # standardised (rl.py:340)
+        row: dict[str, float] = {"iter": it}
+        row.update(trpo_step(policy, batch, adv, cfg, rng))
+        policy.obsnorm.update(batch.obs)
+        row.update(cost.update(batch, rng))
+        new_rewards = cost.reward(batch)  # V's targets omit the entropy bonus (SPEC 2)
+        _, targets = advantages_and_targets(batch, new_rewards, value, horizon, cfg)
+        row.update(fit_value(value, batch.obs, batch.time / horizon, targets, cfg, rng))
+        state.env_steps += batch.num_steps
+        state.iteration += 1
+        returns = batch.returns
+        row = {
+            "iter": it,
+            "env_steps": state.env_steps,
+            "episodes": len(returns),
+            "return_mean": float(returns.mean()),
+            "return_std": float(returns.std()),
+            "return_min": float(returns.min()),
+            "return_max": float(returns.max()),
+            "length_mean": float(batch.lengths.mean()),
+            "reward_mean": float(rewards.mean()),
+            **{k: v for k, v in row.items() if k != "iter"},
+        }
+        t2 = time.perf_counter()
+        log(state, {**row, "sample_s": t1 - t0, "update_s": t2 - t1})
+    return state
+
+
+@torch.no_grad()
+def _log_prob(policy: Policy, batch: Batch) -> np.ndarray:
+    obs = torch.as_tensor(batch.obs)
+    acts = torch.as_tensor(batch.acts, dtype=torch.long if policy.discrete else torch.float32)
+    return policy.log_prob(policy.dist_params(obs), acts).double().numpy()
