@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import io
+import json
 import pickle
 import time
 import zipfile
@@ -142,7 +143,7 @@ def train_expert(
             (out / name).unlink(missing_ok=True)
     if eval_path.exists() and (out / "config.json").exists():
         old = read_json(out / "config.json")
-        if old.get("trpo") == config["trpo"] and old.get("seed") == seed:
+        if old.get("trpo") == json.loads(json.dumps(config["trpo"])) and old.get("seed") == seed:
             return read_json(eval_path)
     torch.manual_seed(seed)
     policy = make_policy(task.obs_dim, task.act_dim, task.discrete, cfg.hidden)

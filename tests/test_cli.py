@@ -1,0 +1,78 @@
+"""The command line: bad input is one clear line and a non-zero exit, never a traceback."""
+
+import json
+
+import pytest
+from typer.testing import CliRunner
+
+from imitate.cli import app
+
+runner = CliRunner()
+
+
+def _fails(args, match):
+    result = runner.invoke(app, args)
+    assert result.exit_code == 1, result.output
+    assert "Traceback" not in result.output
+    lines = [line for line in result.output.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error:") and match in lines[0], result.output
+    return result
+
+
+def test_tasks_lists_all_nine():
+    result = runner.invoke(app, ["tasks"])
+    assert result.exit_code == 0
+    for name in ("cartpole", "humanoid", "Walker2d-v5", "Acrobot-v0"):
+        assert name in result.output
+
+
+def test_unknown_task(tmp_path):
+    _fails(["train-expert", "pong", "--results", str(tmp_path)], "unknown task 'pong'")
+
+
+@pytest.mark.parametrize("n", ["0", "-3"])
+def test_non_positive_iterations(tmp_path, n):
+    _fails(
+        ["train-expert", "cartpole", "--iterations", n, "--results", str(tmp_path)],
+        "--iterations must be positive",
+    )
+
+
+def test_unwritable_results_directory(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")  # a directory cannot be made under a file, even as root
+    _fails(["train-expert", "cartpole", "--results", str(blocker / "sub")], "not writable")
+    assert blocker.read_text() == "x"
+
+
+def test_corrupt_checkpoint_on_resume(tmp_path):
+    ckpt = tmp_path / "experts/cartpole/checkpoint.pt"
+    ckpt.parent.mkdir(parents=True)
+    ckpt.write_bytes(b"not a checkpoint")
+    _fails(["train-expert", "cartpole", "--results", str(tmp_path)], "corrupt file")
+    assert not (tmp_path / "experts/cartpole/eval.json").exists()
+    assert ckpt.read_bytes() == b"not a checkpoint"  # nothing was overwritten
+
+
+def test_bad_override(tmp_path):
+    _fails(
+        ["train-expert", "cartpole", "--set", "nonsense=1", "--results", str(tmp_path)],
+        "bad override",
+    )
+
+
+def test_evaluate_random_and_missing_policy(tmp_path):
+    result = runner.invoke(app, ["evaluate", "mountaincar", "--random", "--episodes", "3"])
+    assert result.exit_code == 0
+    assert json.loads(result.output)["mean"] == -200.0
+    _fails(["evaluate", "cartpole", "--results", str(tmp_path)], "missing file")
+
+
+def test_train_then_evaluate(tmp_path):
+    args = ["--results", str(tmp_path)]
+    result = runner.invoke(app, ["train-expert", "cartpole", "--iterations", "2", *args])
+    assert result.exit_code == 0 and "cartpole expert" in result.output
+    result = runner.invoke(app, ["evaluate", "cartpole", "--episodes", "5", *args])
+    assert result.exit_code == 0 and json.loads(result.output)["episodes"] == 5
+    policy = tmp_path / "experts/cartpole/policy.pt"
+    _fails(["evaluate", "acrobot", "--policy", str(policy)], "not 'acrobot'")

@@ -1,0 +1,101 @@
+"""Stage 1 end to end: learning, files, determinism, resuming."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from imitate.expert import load_policy, train_expert
+from imitate.rollout import Sampler, evaluate
+from imitate.tasks import TASKS
+
+
+def test_cartpole_expert_learns_to_balance(tmp_path):
+    # GIVEN the paper's classic-control expert TRPO, WHEN trained for 30 of its 101 iterations,
+    # THEN the deterministic policy balances for the full 200 steps (CartPole-v0 solved: 195).
+    record = train_expert(TASKS["cartpole"], tmp_path, seed=0, iterations=30)
+    assert record["mean"] >= 195
+    assert len(record["returns"]) == 50
+    progress = (tmp_path / "experts/cartpole/progress.csv").read_text().splitlines()
+    first, last = (float(line.split(",")[3]) for line in (progress[1], progress[-1]))
+    assert last > 4 * first  # the training return climbed from the random policy's ~20
+
+
+@pytest.mark.mujoco
+def test_hopper_run_writes_every_file(tmp_path):
+    task = TASKS["hopper"]
+    train_expert(task, tmp_path, seed=0, iterations=2, batch_size=1500)
+    out = tmp_path / "experts/hopper"
+    for name in ("config.json", "progress.csv", "timing.csv", "policy.pt", "eval.json"):
+        assert (out / name).stat().st_size > 0, name
+    config = json.loads((out / "config.json").read_text())
+    assert config["task"] == "hopper" and config["seed"] == 0
+    assert config["trpo"]["iterations"] == 2 and config["trpo"]["batch_size"] == 1500
+    assert {"git_revision", "versions"} <= set(config) and "torch" in config["versions"]
+    assert len((out / "progress.csv").read_text().splitlines()) == 3
+    record = json.loads((out / "eval.json").read_text())
+    assert len(record["returns"]) == 50 and np.isclose(record["mean"], np.mean(record["returns"]))
+    # policy.pt alone is enough to evaluate: no training state needed.
+    policy, name = load_policy(out / "policy.pt", task)
+    again = evaluate(Sampler(task), policy.actor(deterministic=True), 50, seed=0)
+    assert name == "hopper" and np.allclose(again.returns, record["returns"])
+
+
+def test_same_seed_gives_identical_progress(tmp_path):
+    for d in ("a", "b"):
+        train_expert(TASKS["cartpole"], tmp_path / d, seed=5, iterations=3)
+    a, b = ((tmp_path / d / "experts/cartpole/progress.csv").read_text() for d in ("a", "b"))
+    assert a == b and len(a.splitlines()) == 4
+
+
+def test_resuming_from_a_checkpoint_equals_an_uninterrupted_run(tmp_path):
+    task = TASKS["acrobot"]
+    train_expert(task, tmp_path / "full", seed=2, iterations=4, batch_size=1000)
+    train_expert(task, tmp_path / "part", seed=2, iterations=2, batch_size=1000)
+    train_expert(task, tmp_path / "part", seed=2, iterations=4, batch_size=1000)  # resumes at 2
+    full, part = (tmp_path / d / "experts/acrobot" for d in ("full", "part"))
+    assert (full / "progress.csv").read_text() == (part / "progress.csv").read_text()
+    pa, _ = load_policy(full / "policy.pt")
+    pb, _ = load_policy(part / "policy.pt")
+    for x, y in zip(pa.state_dict().values(), pb.state_dict().values(), strict=True):
+        assert torch.equal(x, y)
+
+
+def test_kill_9_then_rerun_resumes_and_matches(tmp_path):
+    cmd = [sys.executable, "-m", "imitate", "train-expert", "cartpole", "--iterations", "12",
+           "--batch-size", "2000", "--seed", "1"]  # fmt: skip
+    subprocess.run([*cmd, "--results", str(tmp_path / "ref")], check=True, capture_output=True)
+    out = tmp_path / "killed"
+    proc = subprocess.Popen([*cmd, "--results", str(out)], stderr=subprocess.DEVNULL)
+    progress = out / "experts/cartpole/progress.csv"
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        if progress.exists() and len(progress.read_text().splitlines()) >= 4:
+            break
+        time.sleep(0.01)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert not (out / "experts/cartpole/eval.json").exists()
+    subprocess.run([*cmd, "--results", str(out)], check=True, capture_output=True)
+    ref = tmp_path / "ref/experts/cartpole"
+    for name in ("progress.csv", "eval.json"):
+        a, b = (ref / name).read_text(), (out / "experts/cartpole" / name).read_text()
+        if name == "eval.json":
+            a, b = (json.loads(x)["returns"] for x in (a, b))
+        assert a == b, name
+    assert not list(out.rglob("*.tmp"))
+
+
+def test_finished_expert_is_skipped(tmp_path):
+    first = train_expert(TASKS["cartpole"], tmp_path, seed=0, iterations=2)
+    mtime = Path(tmp_path / "experts/cartpole/policy.pt").stat().st_mtime_ns
+    again = train_expert(TASKS["cartpole"], tmp_path, seed=0, iterations=2)
+    assert again == first
+    assert Path(tmp_path / "experts/cartpole/policy.pt").stat().st_mtime_ns == mtime

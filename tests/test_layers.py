@@ -1,0 +1,47 @@
+"""The import-direction contract of STYLE.md: layers import downward only."""
+
+import ast
+from pathlib import Path
+
+PKG = Path(__file__).resolve().parent.parent / "imitate"
+# module -> the imitate modules it may import
+ALLOWED = {
+    "tasks": set(),
+    "config": set(),
+    "runs": set(),
+    "envs": {"tasks"},
+    "nets": {"config"},
+    "rollout": {"envs", "nets", "tasks"},
+    "costs": {"rollout", "nets", "config"},
+    "trpo": {"rollout", "nets", "config", "costs"},
+    "bc": {"rollout", "nets", "config"},
+    "display": set(),
+    "expert": {"config", "costs", "display", "nets", "rollout", "runs", "tasks", "trpo", "envs"},
+}
+HEAVY = {"torch", "gymnasium", "mujoco"}
+
+
+def _imports(path: Path) -> set[str]:
+    names = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom) and node.module:
+            names.add(node.module)
+        elif isinstance(node, ast.Import):
+            names.update(a.name for a in node.names)
+    return names
+
+
+def test_imports_point_downward():
+    for mod, allowed in ALLOWED.items():
+        path = PKG / f"{mod}.py"
+        if not path.exists():
+            continue
+        used = {n.split(".")[1] for n in _imports(path) if n.startswith("imitate.")}
+        assert used <= allowed, f"{mod} imports {used - allowed}"
+
+
+def test_nothing_imports_cli_and_registry_is_light():
+    for path in PKG.glob("*.py"):
+        assert "imitate.cli" not in _imports(path) or path.name == "__main__.py"
+    for light in ("tasks", "config", "runs"):
+        assert not {n.split(".")[0] for n in _imports(PKG / f"{light}.py")} & HEAVY
