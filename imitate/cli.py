@@ -161,6 +161,44 @@ def evaluate_cmd(
     typer.echo(json.dumps({k: record[k] for k in ("policy", "mean", "std", "episodes")}))
 
 
+@app.command("sample-data")
+@clean_errors
+def sample_data_cmd(
+    task: Annotated[str, typer.Argument(help="Task name.")],
+    trajectories: Annotated[
+        int | None, typer.Option(help="Trajectories to sample (default: the paper's count).")
+    ] = None,
+    expert: Annotated[Path | None, typer.Option(help="Expert policy file.")] = None,
+    seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
+    results: ResultsOpt = Path("results"),
+    show: Annotated[
+        bool, typer.Option("--show", help="Only print pairs per dataset size (existing dataset).")
+    ] = False,
+    force: Annotated[
+        bool, typer.Option(help="Resample even if a matching dataset exists.")
+    ] = False,
+) -> None:
+    """Sample TASK's expert dataset (stochastic expert) and the Table 1 figures."""
+    t = get_task(task)
+    _positive("--trajectories", trajectories)
+    from imitate.demos import data_dir, load_dataset, sample_data, subsample
+
+    if not show:
+        meta = sample_data(t, results, trajectories, expert, seed, force)
+        typer.echo(
+            f"{task}: {meta['trajectories']} trajectories, {meta['pairs']} pairs, expert return "
+            f"{meta['return_mean']:.2f} +/- {meta['return_std']:.2f} -> {data_dir(results, task)}"
+        )
+    data = load_dataset(data_dir(results, task) / "demos.npz", t)
+    typer.echo(f"dataset size -> (s, a) pairs after subsampling every {t.subsample_every}:")
+    typer.echo(f"{'trajectories':>12} {'ours':>6} {'paper':>6}")
+    for k, paper in zip(t.dataset_sizes, t.paper_pairs, strict=True):
+        ours = (
+            str(len(subsample(data, k, t.subsample_every).obs)) if k <= len(data.lengths) else "-"
+        )
+        typer.echo(f"{k:>12} {ours:>6} {paper:>6}")
+
+
 def main() -> None:
     """Entry point for ``python -m imitate``."""
     app(prog_name="imitate")

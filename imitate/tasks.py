@@ -65,6 +65,8 @@ class Task:
     """Expert GAE lambda (SPEC.md section 8)."""
     expert_cg_damping: float
     """Expert CG damping, policy and value (SPEC.md section 8)."""
+    paper_pairs: tuple[int, ...] = ()
+    """(s, a) pairs each dataset size gave the paper (SPEC.md section 1.3), for comparison."""
     eval_trajs: int = 50
     """Deterministic rollouts per evaluation (SPEC.md section 7)."""
     notes: tuple[str, ...] = field(default=())
@@ -133,6 +135,7 @@ TASKS: dict[str, Task] = {
     for t in [
         Task(
             name="cartpole",
+            paper_pairs=(20, 80, 140, 200),
             env_id="CartPole-v0",
             paper_env_id="CartPole-v0",
             horizon=200,
@@ -146,6 +149,7 @@ TASKS: dict[str, Task] = {
         ),
         Task(
             name="acrobot",
+            paper_pairs=(14, 62, 106, 147),
             env_id="Acrobot-v1",
             paper_env_id="Acrobot-v0",
             horizon=200,
@@ -164,6 +168,7 @@ TASKS: dict[str, Task] = {
         ),
         Task(
             name="mountaincar",
+            paper_pairs=(17, 77, 136, 195),
             env_id="MountainCar-v0",
             paper_env_id="MountainCar-v0",
             horizon=200,
@@ -177,6 +182,7 @@ TASKS: dict[str, Task] = {
         ),
         Task(
             name="reacher",
+            paper_pairs=(200, 550, 900),
             env_id="Reacher-v5",
             paper_env_id="Reacher-v1",
             horizon=50,
@@ -203,6 +209,7 @@ TASKS: dict[str, Task] = {
         ),
         Task(
             name="halfcheetah",
+            paper_pairs=(200, 550, 900, 1250),
             env_id="HalfCheetah-v5",
             paper_env_id="HalfCheetah-v1",
             obs_dim=17,
@@ -213,6 +220,7 @@ TASKS: dict[str, Task] = {
         ),
         Task(
             name="hopper",
+            paper_pairs=(200, 550, 900, 1231),
             env_id="Hopper-v5",
             paper_env_id="Hopper-v1",
             obs_dim=11,
@@ -223,6 +231,7 @@ TASKS: dict[str, Task] = {
         ),
         Task(
             name="walker",
+            paper_pairs=(200, 546, 896, 1246),
             env_id="Walker2d-v5",
             paper_env_id="Walker-v1",
             obs_dim=17,
@@ -233,6 +242,7 @@ TASKS: dict[str, Task] = {
         ),
         Task(
             name="ant",
+            paper_pairs=(200, 550, 900, 1250),
             env_id="Ant-v5",
             paper_env_id="Ant-v1",
             obs_dim=105,
@@ -243,6 +253,7 @@ TASKS: dict[str, Task] = {
         ),
         Task(
             name="humanoid",
+            paper_pairs=(3838, 7612, 11448),
             env_id="Humanoid-v5",
             paper_env_id="Humanoid-v1",
             obs_dim=348,

@@ -1,0 +1,178 @@
+"""Stage 2: the paper's subsampling, the dataset file, and every bad input."""
+
+import json
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from imitate.cli import app
+from imitate.demos import (
+    Dataset,
+    load_dataset,
+    load_demos,
+    sample_data,
+    save_dataset,
+    subsample,
+    subsample_offsets,
+)
+from imitate.expert import train_expert
+from imitate.runs import ImitateError
+from imitate.tasks import TASKS
+
+
+def _hand_dataset(lengths, obs_dim=1, task="cartpole"):
+    n = sum(lengths)
+    k = len(lengths)
+    return Dataset(
+        task=task,
+        obs=np.arange(n, dtype=np.float32).reshape(n, 1).repeat(obs_dim, 1),
+        acts=np.arange(n) % 2,
+        rewards=np.ones(n),
+        lengths=np.array(lengths, np.int64),
+        terminated=np.zeros(k, bool),
+        truncated=np.ones(k, bool),
+    )
+
+
+def test_offsets_are_hos_randomstate_stream():
+    # SPEC.md section 1.3: for f = 20 the first offsets are 12, 15, 0, 3, 3, 7, 9, 19, 18, 4, 6.
+    np.testing.assert_array_equal(subsample_offsets(11, 20), [12, 15, 0, 3, 3, 7, 9, 19, 18, 4, 6])
+    assert list(subsample_offsets(4, 20)) == [12, 15, 0, 3]  # same prefix for every k
+
+
+def test_subsample_by_hand():
+    # f = 5: offsets of RandomState(0).randint(0, 5, 3) are 4, 0, 3.
+    assert list(subsample_offsets(3, 5)) == [4, 0, 3]
+    data = _hand_dataset([12, 3, 9])  # pair ids 0..11 | 12..14 | 15..23
+    demos = subsample(data, 3, 5)
+    # traj 0: steps 4, 9 -> ids 4, 9; traj 1: step 0 -> id 12; traj 2: steps 3, 8 -> ids 18, 23
+    np.testing.assert_array_equal(demos.obs[:, 0], [4, 9, 12, 18, 23])
+    np.testing.assert_array_equal(demos.time, [4, 9, 0, 3, 8])
+    np.testing.assert_array_equal(demos.acts, [0, 1, 0, 0, 1])
+
+
+def test_trajectory_shorter_than_its_offset_gives_no_pairs():
+    data = _hand_dataset([3, 10])  # offset 4 > length 3
+    demos = subsample(data, 2, 5)
+    np.testing.assert_array_equal(demos.obs[:, 0], [3, 8])  # only traj 1: steps 0, 5
+
+
+def test_nested_sizes_are_prefixes_trajectory_by_trajectory():
+    data = _hand_dataset([40, 37, 52, 33, 45])
+    prev = None
+    for k in range(1, 6):
+        cur = subsample(data, k, 10).obs[:, 0]
+        if prev is not None:
+            np.testing.assert_array_equal(cur[: len(prev)], prev)
+        prev = cur
+
+
+def test_round_trip_is_bit_identical(tmp_path):
+    data = _hand_dataset([5, 7], obs_dim=4)
+    save_dataset(tmp_path / "d.npz", data)
+    back = load_dataset(tmp_path / "d.npz", TASKS["cartpole"])
+    for name in ("obs", "acts", "rewards", "lengths", "terminated", "truncated"):
+        a, b = getattr(data, name), getattr(back, name)
+        assert a.dtype == b.dtype and a.tobytes() == b.tobytes(), name
+
+
+def test_dataset_loads_with_numpy_alone(tmp_path):
+    save_dataset(tmp_path / "d.npz", _hand_dataset([5, 7], obs_dim=4))
+    z = np.load(tmp_path / "d.npz")
+    assert str(z["task"]) == "cartpole" and z["obs"].shape == (12, 4)
+    assert list(z["lengths"]) == [5, 7]
+
+
+@pytest.fixture(scope="module")
+def cartpole_results(tmp_path_factory):
+    results = tmp_path_factory.mktemp("results")
+    train_expert(TASKS["cartpole"], results, seed=0, iterations=15)
+    sample_data(TASKS["cartpole"], results, trajectories=10, seed=0)
+    return results
+
+
+def test_sample_data_writes_dataset_meta_and_table1(cartpole_results):
+    out = cartpole_results / "data/cartpole"
+    meta = json.loads((out / "meta.json").read_text())
+    assert meta["trajectories"] == 10 and meta["task"] == "cartpole"
+    assert len(meta["expert_sha256"]) == 64 and "git_revision" in meta
+    assert meta["pairs_per_size"] == {"1": 20, "4": 80, "7": 140, "10": 200}  # the paper's
+    t1 = json.loads((out / "table1.json").read_text())
+    data = load_dataset(out / "demos.npz", TASKS["cartpole"])
+    assert t1["expert"]["mean"] == pytest.approx(data.returns.mean())
+    assert t1["random"]["episodes"] == 50 and len(t1["random"]["returns"]) == 50
+    assert 10 < t1["random"]["mean"] < 40  # the paper: 18.64 +/- 7.45
+
+
+def test_same_pairs_for_any_run_seed_and_repeated_loads(cartpole_results):
+    # The loader takes no run seed: every algorithm and every run sees the same pairs.
+    a = load_demos(cartpole_results, TASKS["cartpole"], 4)
+    b = load_demos(cartpole_results, TASKS["cartpole"], 4)
+    assert a.obs.tobytes() == b.obs.tobytes() and len(a.obs) == 80
+
+
+def test_too_many_trajectories(cartpole_results):
+    with pytest.raises(ImitateError, match="holds 10 trajectories; 11 requested"):
+        load_demos(cartpole_results, TASKS["cartpole"], 11)
+
+
+runner = CliRunner()
+
+
+def _cli_fails(args, match):
+    result = runner.invoke(app, args)
+    assert result.exit_code == 1 and "Traceback" not in result.output, result.output
+    lines = [x for x in result.output.splitlines() if x.strip()]
+    assert len(lines) == 1 and match in lines[0], result.output
+
+
+def test_missing_expert(tmp_path):
+    _cli_fails(["sample-data", "cartpole", "--results", str(tmp_path)], "missing file")
+
+
+def test_corrupt_expert(tmp_path):
+    bad = tmp_path / "policy.pt"
+    bad.write_bytes(b"\x00garbage")
+    _cli_fails(
+        ["sample-data", "cartpole", "--expert", str(bad), "--results", str(tmp_path)],
+        "corrupt file",
+    )
+
+
+def test_show_without_dataset(tmp_path):
+    _cli_fails(["sample-data", "acrobot", "--show", "--results", str(tmp_path)], "missing dataset")
+
+
+def test_corrupt_dataset(tmp_path):
+    path = tmp_path / "d.npz"
+    path.write_bytes(b"PK\x03\x04 truncated zip")
+    with pytest.raises(ImitateError, match="corrupt dataset"):
+        load_dataset(path, TASKS["cartpole"])
+
+
+def test_dataset_of_another_task(tmp_path):
+    save_dataset(tmp_path / "d.npz", _hand_dataset([5], obs_dim=4, task="acrobot"))
+    with pytest.raises(ImitateError, match="is for 'acrobot', not 'cartpole'"):
+        load_dataset(tmp_path / "d.npz", TASKS["cartpole"])
+
+
+def test_dataset_with_wrong_dimensions(tmp_path):
+    save_dataset(tmp_path / "d.npz", _hand_dataset([5], obs_dim=3))
+    with pytest.raises(ImitateError, match="wrong shapes"):
+        load_dataset(tmp_path / "d.npz", TASKS["cartpole"])
+
+
+def test_dataset_with_non_finite_values(tmp_path):
+    data = _hand_dataset([5], obs_dim=4)
+    data.obs[2, 1] = np.nan
+    save_dataset(tmp_path / "d.npz", data)
+    with pytest.raises(ImitateError, match="non-finite values in obs"):
+        load_dataset(tmp_path / "d.npz", TASKS["cartpole"])
+
+
+def test_cli_show_prints_pairs_beside_the_paper(cartpole_results):
+    result = runner.invoke(app, ["sample-data", "cartpole", "--show", "--results",
+                                 str(cartpole_results)])  # fmt: skip
+    assert result.exit_code == 0
+    assert "           4     80     80" in result.output
