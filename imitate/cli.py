@@ -199,6 +199,39 @@ def sample_data_cmd(
         typer.echo(f"{k:>12} {ours:>6} {paper:>6}")
 
 
+@app.command("run")
+@clean_errors
+def run_cmd(
+    algo: Annotated[str, typer.Argument(help="bc, fem, gtal or gail.")],
+    task: Annotated[str, typer.Argument(help="Task name.")],
+    trajectories: Annotated[int, typer.Option(help="Dataset size k (expert trajectories).")],
+    seed: Annotated[int, typer.Option(help="Run seed.")] = 0,
+    iterations: Annotated[
+        int | None, typer.Option(help="TRPO iterations (BC: minibatch steps); default Table 2.")
+    ] = None,
+    batch_size: Annotated[int | None, typer.Option(help="Pairs per TRPO iteration.")] = None,
+    causal_entropy: Annotated[float, typer.Option(help="Causal-entropy weight lambda.")] = 0.0,
+    results: ResultsOpt = Path("results"),
+    set_: Annotated[
+        list[str] | None, typer.Option("--set", help="TRPO override KEY=VALUE.")
+    ] = None,
+    force: Annotated[bool, typer.Option(help="Start over, discarding any checkpoint.")] = False,
+) -> None:
+    """Run one imitation run of ALGO on TASK's expert dataset (resumes if interrupted)."""
+    t = get_task(task)
+    _positive("--iterations", iterations)
+    _positive("--batch-size", batch_size)
+    from imitate.imitation import run, run_dir
+
+    record = run(t, algo, trajectories, seed, results, iterations, batch_size, causal_entropy,
+                 set_ or [], force)  # fmt: skip
+    out = run_dir(results, task, algo, trajectories, seed, causal_entropy)
+    typer.echo(
+        f"{algo} {task} k={trajectories} seed={seed}: {record['mean']:.2f} +/- {record['std']:.2f}"
+        f" over {record['episodes']} deterministic rollouts -> {out}"
+    )
+
+
 def main() -> None:
     """Entry point for ``python -m imitate``."""
     app(prog_name="imitate")

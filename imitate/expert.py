@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import dataclasses
 import io
-import json
 import pickle
 import time
 import zipfile
@@ -31,6 +30,7 @@ from imitate.runs import (
     atomic_write_bytes,
     ensure_writable,
     expert_dir,
+    is_done,
     provenance,
     read_json,
     write_json,
@@ -126,8 +126,6 @@ def train_expert(
     """Train (or resume, or skip if done) ``task``'s expert; returns its ``eval.json`` record."""
     torch.set_num_threads(1)
     cfg = expert_config(task, iterations, batch_size, overrides)
-    out = expert_dir(results, task.name)
-    ensure_writable(out)
     config = {
         "task": task.name,
         "algo": "expert",
@@ -135,66 +133,72 @@ def train_expert(
         "env_id": task.env_id,
         "trpo": to_dict(cfg),
         "task_spec": dataclasses.asdict(task),
-        **provenance(),
     }
-    eval_path, ckpt_path = out / "eval.json", out / "checkpoint.pt"
-    if force:
-        for name in ("eval.json", "checkpoint.pt", "policy.pt", "progress.csv", "timing.csv"):
-            (out / name).unlink(missing_ok=True)
-    if eval_path.exists() and (out / "config.json").exists():
-        old = read_json(out / "config.json")
-        if old.get("trpo") == json.loads(json.dumps(config["trpo"])) and old.get("seed") == seed:
-            return read_json(eval_path)
+    out = expert_dir(results, task.name)
     torch.manual_seed(seed)
     policy = make_policy(task.obs_dim, task.act_dim, task.discrete, cfg.hidden)
     state = TrainState(policy, ValueNet(task.obs_dim, cfg.hidden), EnvReward())
+    return run_trpo(out, task, state, cfg, seed, config, f"expert {task.name}", force)
+
+
+RUN_FILES = ("eval.json", "checkpoint.pt", "policy.pt", "progress.csv", "timing.csv")
+
+
+def run_trpo(
+    out: Path,
+    task: Task,
+    state: TrainState,
+    cfg: TRPOConfig,
+    seed: int,
+    config: dict[str, Any],
+    title: str,
+    force: bool = False,
+) -> dict[str, Any]:
+    """A checkpointed, resumable TRPO run in ``out``, shared by experts and FEM/GTAL/GAIL.
+
+    Skips a finished run whose ``config.json`` matches; resumes from ``checkpoint.pt``; writes
+    ``policy.pt`` and, last, ``eval.json`` (50 deterministic rollouts of the last snapshot).
+    """
+    ensure_writable(out)
+    if force:
+        for name in RUN_FILES:
+            (out / name).unlink(missing_ok=True)
+    if is_done(out, config):
+        return read_json(out / "eval.json")
+    eval_path, ckpt_path = out / "eval.json", out / "checkpoint.pt"
     rows: list[dict[str, Any]] = []
     timing: list[dict[str, Any]] = []
     if ckpt_path.exists():
         rows, timing = _resume(ckpt_path, state, cfg, seed)
     eval_path.unlink(missing_ok=True)
-    write_json(out / "config.json", config)
+    write_json(out / "config.json", {**config, **provenance()})
     progress, timing_log = CSVLog(out / "progress.csv", rows), CSVLog(out / "timing.csv", timing)
     sampler = Sampler(task, cfg.num_envs)
-    with ProgressDisplay(f"expert {task.name}", cfg.iterations, state.iteration) as display:
+    with ProgressDisplay(title, cfg.iterations, state.iteration) as display:
 
         def log(st: TrainState, row: dict[str, float]) -> None:
             prow = {k: v for k, v in row.items() if k not in TIMING_KEYS}
             secs = row["sample_s"] + row["update_s"]
-            trow = {
-                "iter": row["iter"],
-                **{k: row[k] for k in TIMING_KEYS},
-                "steps_per_s": (prow["env_steps"] - (rows[-1]["env_steps"] if rows else 0))
-                / max(secs, 1e-9),
-            }
+            prev = rows[-1]["env_steps"] if rows else 0
+            trow = {"iter": row["iter"], **{k: row[k] for k in TIMING_KEYS},
+                    "steps_per_s": (prow["env_steps"] - prev) / max(secs, 1e-9)}  # fmt: skip
             rows.append(prow)
             timing.append(trow)
             _save_checkpoint(ckpt_path, st, cfg, seed, rows, timing)
             progress.append(prow)
             timing_log.append(trow)
-            display.update(
-                st.iteration,
-                {
-                    "return": prow["return_mean"],
-                    "kl": prow["kl"],
-                    "entropy": prow["entropy"],
-                    "steps/s": trow["steps_per_s"],
-                },
-            )
+            display.update(st.iteration, {
+                "return": prow["return_mean"], "kl": prow["kl"], "entropy": prow["entropy"],
+                "steps/s": trow["steps_per_s"]})  # fmt: skip
 
         train(state, sampler, cfg, seed, log)
-    save_policy(out / "policy.pt", policy, task)
+    save_policy(out / "policy.pt", state.policy, task)
     t0 = time.perf_counter()
-    ev = evaluate(sampler, policy.actor(deterministic=True), task.eval_trajs, seed)
-    record = evaluation(
-        ev.returns,
-        ev.lengths,
-        deterministic=True,
-        seed=seed,
-        env_steps=state.env_steps,
-        eval_s=time.perf_counter() - t0,
-        train_s=float(sum(t["sample_s"] + t["update_s"] for t in timing)),
-    )
+    ev = evaluate(sampler, state.policy.actor(deterministic=True), task.eval_trajs, seed)
+    train_s = float(sum(t["sample_s"] + t["update_s"] for t in timing))
+    record = evaluation(ev.returns, ev.lengths, deterministic=True, seed=seed,
+                        env_steps=state.env_steps, eval_s=time.perf_counter() - t0,
+                        train_s=train_s)  # fmt: skip
     write_json(eval_path, record)
     return record
 

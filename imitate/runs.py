@@ -161,3 +161,22 @@ def ensure_writable(directory: Path) -> None:
 def expert_dir(results: Path, task: str) -> Path:
     """Directory of a task's expert."""
     return results / "experts" / task
+
+
+PROVENANCE_KEYS = ("git_revision", "versions")
+
+
+def is_done(out: Path, config: dict[str, Any]) -> bool:
+    """Whether ``out`` holds a finished run (``eval.json``) of exactly ``config``.
+
+    Provenance (git revision, versions) is ignored: the same experiment rerun elsewhere is done.
+    """
+    if not (out / "eval.json").exists() or not (out / "config.json").exists():
+        return False
+    try:
+        old = json.loads((out / "config.json").read_text())
+        json.loads((out / "eval.json").read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError):
+        return False
+    strip = lambda c: {k: v for k, v in c.items() if k not in PROVENANCE_KEYS}  # noqa: E731
+    return strip(old) == strip(json.loads(json.dumps(config, default=_json_default)))

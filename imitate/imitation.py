@@ -1,0 +1,147 @@
+"""Stage 3: BC, FEM, GTAL and GAIL on the expert dataset (paper section 6; SPEC.md sections 4-7).
+
+FEM, GTAL and GAIL are one call of the expert's TRPO harness (``expert.run_trpo``) with a
+different cost learner; BC is ``bc.train_bc``.  Each run writes
+``results/runs/TASK/ALGO/trajs-K/seed-S/``: ``config.json`` (with the keys ``task``, ``algo``,
+``trajectories``, ``seed``, ``causal_entropy``), ``progress.csv``, ``policy.pt`` and, last,
+``eval.json`` (50 deterministic rollouts of the last snapshot; BC: the best-validation one).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from imitate.bc import BCConfig, train_bc
+from imitate.config import TRPOConfig, apply_overrides, to_dict
+from imitate.costs import CostLearner, GAILCost, LinearCost
+from imitate.demos import Demos, data_dir, file_sha256, load_demos
+from imitate.expert import evaluation, run_trpo, save_policy
+from imitate.nets import ValueNet, make_policy
+from imitate.rollout import Sampler, evaluate
+from imitate.runs import (
+    CSVLog,
+    ImitateError,
+    ensure_writable,
+    is_done,
+    provenance,
+    read_json,
+    write_json,
+)
+from imitate.tasks import Task
+from imitate.trpo import TrainState
+
+ALGOS = ("bc", "fem", "gtal", "gail")
+
+
+def run_dir(results: Path, task: str, algo: str, k: int, seed: int, causal_entropy: float) -> Path:
+    """``results/runs/TASK/ALGO[-entL]/trajs-K/seed-S``."""
+    name = algo if causal_entropy == 0 else f"{algo}-ent{causal_entropy:g}"
+    return results / "runs" / task / name / f"trajs-{k}" / f"seed-{seed}"
+
+
+def imitation_config(
+    task: Task,
+    iterations: int | None = None,
+    batch_size: int | None = None,
+    causal_entropy: float = 0.0,
+    overrides: list[str] | None = None,
+) -> TRPOConfig:
+    """The Table 2 budget and the imitation TRPO settings (100-100 tanh, SPEC.md sections 2-3)."""
+    cfg = TRPOConfig(
+        iterations=task.imitation_iters if iterations is None else iterations,
+        batch_size=task.steps_per_iter if batch_size is None else batch_size,
+        causal_entropy=causal_entropy,
+    )
+    return apply_overrides(cfg, overrides or [])
+
+
+def make_cost(algo: str, task: Task, demos: Demos, seed: int) -> CostLearner:
+    """The cost learner of ``algo`` on ``demos``."""
+    if algo == "gail":
+        return GAILCost(demos.obs, demos.acts, task.obs_dim, task.act_dim, task.discrete,
+                        task.cuts_off_on_success)  # fmt: skip
+    return LinearCost(algo, demos.obs, demos.acts, task.discrete, task.act_dim,
+                      task.cuts_off_on_success, seed)  # fmt: skip
+
+
+def run(
+    task: Task,
+    algo: str,
+    trajectories: int,
+    seed: int,
+    results: Path,
+    iterations: int | None = None,
+    batch_size: int | None = None,
+    causal_entropy: float = 0.0,
+    overrides: list[str] | None = None,
+    force: bool = False,
+) -> dict[str, Any]:
+    """Run (resume, or skip if done) one imitation run; returns its ``eval.json`` record.
+
+    For BC, ``iterations`` is the number of minibatch steps.
+    """
+    if algo not in ALGOS:
+        raise ImitateError(f"unknown algorithm {algo!r}; choose one of: {', '.join(ALGOS)}")
+    if trajectories <= 0:
+        raise ImitateError(f"--trajectories must be positive, got {trajectories}")
+    if causal_entropy < 0 or not np.isfinite(causal_entropy):
+        raise ImitateError(f"--causal-entropy must be a finite number >= 0, got {causal_entropy}")
+    if algo == "bc" and causal_entropy:
+        raise ImitateError("--causal-entropy applies to fem, gtal and gail, not bc")
+    torch.set_num_threads(1)
+    demos = load_demos(results, task, trajectories)
+    demos_file = data_dir(results, task.name) / "demos.npz"
+    out = run_dir(results, task.name, algo, trajectories, seed, causal_entropy)
+    config: dict[str, Any] = {
+        "task": task.name,
+        "algo": algo,
+        "trajectories": trajectories,
+        "seed": seed,
+        "causal_entropy": causal_entropy,
+        "env_id": task.env_id,
+        "dataset": {
+            "path": str(demos_file),
+            "sha256": file_sha256(demos_file),
+            "pairs": len(demos.obs),
+        },  # fmt: skip
+        "task_spec": dataclasses.asdict(task),
+    }
+    torch.manual_seed(seed)
+    if algo == "bc":
+        bc = BCConfig(steps=iterations or task.bc_steps, eval_every=task.bc_eval_every)
+        return _run_bc(out, task, demos, seed, {**config, "bc": to_dict(bc)}, bc, force)
+    cfg = imitation_config(task, iterations, batch_size, causal_entropy, overrides)
+    policy = make_policy(task.obs_dim, task.act_dim, task.discrete, cfg.hidden)
+    policy.obsnorm.update(demos.obs)  # --obsnorm_mode expertdata (SPEC.md section 2)
+    cost = make_cost(algo, task, demos, seed)
+    state = TrainState(policy, ValueNet(task.obs_dim, cfg.hidden), cost)
+    config["trpo"] = to_dict(cfg)
+    title = f"{algo} {task.name} k={trajectories} seed={seed}"
+    return run_trpo(out, task, state, cfg, seed, config, title, force)
+
+
+def _run_bc(out: Path, task: Task, demos: Demos, seed: int, config: dict[str, Any],
+            cfg: BCConfig, force: bool) -> dict[str, Any]:  # fmt: skip
+    ensure_writable(out)
+    if not force and is_done(out, config):
+        return read_json(out / "eval.json")
+    (out / "eval.json").unlink(missing_ok=True)
+    write_json(out / "config.json", {**config, **provenance()})
+    progress = CSVLog(out / "progress.csv", [])
+    policy = make_policy(task.obs_dim, task.act_dim, task.discrete)
+    t0 = time.perf_counter()
+    best = train_bc(policy, demos.obs, demos.acts, cfg, np.random.default_rng([seed, 0xBC]),
+                    progress.append)  # fmt: skip
+    train_s = time.perf_counter() - t0
+    save_policy(out / "policy.pt", best, task)
+    ev = evaluate(Sampler(task), best.actor(deterministic=True), task.eval_trajs, seed)
+    record = evaluation(ev.returns, ev.lengths, deterministic=True, seed=seed, env_steps=0,
+                        train_s=train_s)  # fmt: skip
+    write_json(out / "eval.json", record)
+    return record
