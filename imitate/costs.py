@@ -201,6 +201,17 @@ class LinearFeatures:
         return np.concatenate([phi, -phi], axis=1) if self.negated else phi
 
 
+def fem_weights(mu_expert: np.ndarray, mu_policy: np.ndarray) -> np.ndarray:
+    """FEM's cost weights: the unit-l2-ball maximiser (mu_E - mu_pi) / (||.|| + 1e-8)."""
+    gap = mu_expert - mu_policy
+    return gap / (np.linalg.norm(gap) + 1e-8)
+
+
+def gtal_index(mu_expert: np.ndarray, mu_policy: np.ndarray) -> int:
+    """GTAL's basis feature: argmin(mu_pi - mu_E) over the signed features [phi, -phi]."""
+    return int(np.argmin(mu_policy - mu_expert))
+
+
 class LinearCost:
     """FEM (``l2ball``) and GTAL (``simplex``): a linear reward on phi, refit in closed form.
 
@@ -244,13 +255,13 @@ class LinearCost:
 
     def update(self, batch: Batch, rng: np.random.Generator) -> dict[str, float]:
         """Closed-form refit on this batch's feature expectations (undiscounted means)."""
-        gap = self.mu_expert - self.features(batch.obs, batch.acts).mean(0)
+        mu_pi = self.features(batch.obs, batch.acts).mean(0)
         if self.name == "fem":
-            self.w = gap / (np.linalg.norm(gap) + 1e-8)
-            return {"fem_l2": float(np.linalg.norm(gap))}
-        v = -gap  # mu_pi - mu_E
-        self.widx = int(np.argmin(v))
-        return {"gtal_vmin": float(v[self.widx]), "gtal_idx": self.widx}
+            self.w = fem_weights(self.mu_expert, mu_pi)
+            return {"fem_l2": float(np.linalg.norm(self.mu_expert - mu_pi))}
+        self.widx = gtal_index(self.mu_expert, mu_pi)
+        return {"gtal_vmin": float(mu_pi[self.widx] - self.mu_expert[self.widx]),
+                "gtal_idx": self.widx}  # fmt: skip
 
     def state_dict(self) -> dict[str, Any]:
         """Weights, index and bound."""

@@ -11,3 +11,19 @@ def _one_thread():
 @pytest.fixture
 def rng():
     return np.random.default_rng(0)
+
+
+DATA = __import__("pathlib").Path(__file__).parent / "data"
+
+
+@pytest.fixture
+def cartpole_results(tmp_path):
+    """A results directory holding the committed tiny CartPole expert and its 10-trajectory
+    dataset (made by `imitate train-expert cartpole` and `imitate sample-data cartpole`)."""
+    import shutil
+
+    (tmp_path / "data/cartpole").mkdir(parents=True)
+    (tmp_path / "experts/cartpole").mkdir(parents=True)
+    shutil.copy(DATA / "cartpole_demos.npz", tmp_path / "data/cartpole/demos.npz")
+    shutil.copy(DATA / "cartpole_expert.pt", tmp_path / "experts/cartpole/policy.pt")
+    return tmp_path
