@@ -10,6 +10,7 @@ from __future__ import annotations
 import functools
 import json
 import sys
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated, Any, TypeVar
@@ -230,6 +231,64 @@ def run_cmd(
         f"{algo} {task} k={trajectories} seed={seed}: {record['mean']:.2f} +/- {record['std']:.2f}"
         f" over {record['episodes']} deterministic rollouts -> {out}"
     )
+
+
+@app.command("run-all")
+@clean_errors
+def run_all_cmd(
+    tasks: Annotated[
+        str, typer.Option(help="Tasks or groups (classic, reacher, mujoco, all), comma-separated.")
+    ] = "cartpole",
+    algos: Annotated[str, typer.Option(help="Algorithms, comma-separated.")] = "bc,fem,gtal,gail",
+    preset: Annotated[str, typer.Option(help="paper, quick (1/5 budget, 3 seeds) or smoke.")] = (
+        "quick"
+    ),
+    seeds: Annotated[int | None, typer.Option(help="Runs per cell (default: preset's).")] = None,
+    jobs: Annotated[int | None, typer.Option(help="Parallel workers (default: cores).")] = None,
+    executor: Annotated[str, typer.Option(help="local or ray.")] = "local",
+    ray_address: Annotated[
+        str | None, typer.Option(help="Ray cluster address (auto: join a running one).")
+    ] = None,
+    dry_run: Annotated[bool, typer.Option(help="Only print the grid and what is left.")] = False,
+    results: ResultsOpt = Path("results"),
+    force: Annotated[bool, typer.Option(help="Redo finished runs.")] = False,
+) -> None:
+    """Run the whole pipeline: missing experts, datasets, then every run of the grid."""
+    import os
+
+    from imitate import sweep
+
+    task_list = sweep.resolve_tasks(tasks)
+    algo_list = [a.strip() for a in algos.split(",") if a.strip()]
+    sweep.grid(task_list, algo_list, preset, seeds)  # validates before anything runs
+    _positive("--jobs", jobs)
+    if executor not in ("local", "ray"):
+        raise ImitateError(f"unknown executor {executor!r}; choose local or ray")
+    if dry_run:
+        rows = sweep.dry_run(task_list, algo_list, preset, results, seeds)
+        typer.echo(f"{'task':12} {'algo':14} {'done':>5} {'pending':>8} {'failed':>7} "
+                   f"{'env steps left':>15}")  # fmt: skip
+        for r in rows:
+            typer.echo(f"{r['task']:12} {r['algo']:14} {r['done']:5} {r['pending']:8} "
+                       f"{r['failed']:7} {r['env_steps_left']:15,}")  # fmt: skip
+        typer.echo(f"total env steps left: {sum(r['env_steps_left'] for r in rows):,}")
+        return
+    run_jobs = jobs or os.cpu_count() or 1
+    ex = sweep.local_executor(run_jobs) if executor == "local" else sweep.ray_executor(ray_address)
+    t0 = time.monotonic()
+    counts = sweep.sweep(task_list, algo_list, preset, results, ex, seeds, force, typer.echo)
+    typer.echo(f"{'task':12} {'k':>4} {'algo':12} {'runs':>4} {'mean':>10} {'std':>8}")
+    for r in sweep.summary(task_list, algo_list, preset, results, seeds):
+        algo = r["algo"] + (f" l={r['causal_entropy']:g}" if r["causal_entropy"] else "")
+        mean = "not run" if r["mean"] is None else f"{r['mean']:.2f}"
+        std = "" if r["std"] is None else f"{r['std']:.2f}"
+        typer.echo(f"{r['task']:12} {r['trajectories']:4} {algo:12} {r['runs']:4} {mean:>10} "
+                   f"{std:>8}")  # fmt: skip
+    typer.echo(f"sweep finished in {time.monotonic() - t0:.0f}s: {counts['done']} ran, "
+               f"{counts['skipped']} already done, {counts['failed']} failed, "
+               f"{counts['locked']} left to another sweep")  # fmt: skip
+    if counts["failed"]:
+        raise ImitateError(f"{counts['failed']} jobs failed (see failed.json); rerun to retry")
 
 
 def main() -> None:

@@ -6,6 +6,7 @@ prints one plain line every few iterations, so logs stay readable.
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 from types import TracebackType
@@ -28,7 +29,9 @@ class ProgressDisplay:
         """A display for ``total`` iterations of which ``done`` are already finished."""
         self.title, self.total, self.every = title, total, every
         self.console = Console(stderr=True)
-        self.live = self.console.is_terminal
+        # Sweep workers set IMITATE_QUIET: the sweep shows one display for all of them.
+        self.quiet = os.environ.get("IMITATE_QUIET") == "1"
+        self.live = self.console.is_terminal and not self.quiet
         self.start_time, self.start_done = time.monotonic(), done
         self.progress: Progress | None = None
         if self.live:
@@ -63,7 +66,7 @@ class ProgressDisplay:
         info = "  ".join(f"{k} {_short(v)}" for k, v in fields.items())
         if self.progress is not None:
             self.progress.update(self.task_id, completed=done, info=info)
-        elif done % self.every == 0 or done == self.total:
+        elif not self.quiet and (done % self.every == 0 or done == self.total):
             elapsed = time.monotonic() - self.start_time
             rate = (done - self.start_done) / elapsed if elapsed > 0 else 0.0
             eta = (self.total - done) / rate if rate > 0 else float("nan")

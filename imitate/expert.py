@@ -33,6 +33,7 @@ from imitate.runs import (
     is_done,
     provenance,
     read_json,
+    run_lock,
     write_json,
 )
 from imitate.tasks import Task
@@ -160,6 +161,20 @@ def run_trpo(
     ``policy.pt`` and, last, ``eval.json`` (50 deterministic rollouts of the last snapshot).
     """
     ensure_writable(out)
+    with run_lock(out):
+        return _run_trpo_locked(out, task, state, cfg, seed, config, title, force)
+
+
+def _run_trpo_locked(
+    out: Path,
+    task: Task,
+    state: TrainState,
+    cfg: TRPOConfig,
+    seed: int,
+    config: dict[str, Any],
+    title: str,
+    force: bool,
+) -> dict[str, Any]:
     if force:
         for name in RUN_FILES:
             (out / name).unlink(missing_ok=True)

@@ -31,18 +31,25 @@ from imitate.runs import (
     is_done,
     provenance,
     read_json,
+    run_lock,
     write_json,
 )
-from imitate.tasks import Task
+from imitate.tasks import ALGOS, Task
 from imitate.trpo import TrainState
 
-ALGOS = ("bc", "fem", "gtal", "gail")
 
-
-def run_dir(results: Path, task: str, algo: str, k: int, seed: int, causal_entropy: float) -> Path:
-    """``results/runs/TASK/ALGO[-entL]/trajs-K/seed-S``."""
+def run_dir(
+    results: Path,
+    task: str,
+    algo: str,
+    k: int,
+    seed: int,
+    causal_entropy: float,
+    root: str = "runs",
+) -> Path:
+    """``results/ROOT/TASK/ALGO[-entL]/trajs-K/seed-S`` (ROOT: ``runs``, or a preset's)."""
     name = algo if causal_entropy == 0 else f"{algo}-ent{causal_entropy:g}"
-    return results / "runs" / task / name / f"trajs-{k}" / f"seed-{seed}"
+    return results / root / task / name / f"trajs-{k}" / f"seed-{seed}"
 
 
 def imitation_config(
@@ -81,10 +88,12 @@ def run(
     causal_entropy: float = 0.0,
     overrides: list[str] | None = None,
     force: bool = False,
+    root: str = "runs",
 ) -> dict[str, Any]:
     """Run (resume, or skip if done) one imitation run; returns its ``eval.json`` record.
 
-    For BC, ``iterations`` is the number of minibatch steps.
+    For BC, ``iterations`` is the number of minibatch steps.  ``root`` is the directory under
+    ``results`` that holds the run (presets other than ``paper`` keep theirs apart).
     """
     if algo not in ALGOS:
         raise ImitateError(f"unknown algorithm {algo!r}; choose one of: {', '.join(ALGOS)}")
@@ -97,7 +106,7 @@ def run(
     torch.set_num_threads(1)
     demos = load_demos(results, task, trajectories)
     demos_file = data_dir(results, task.name) / "demos.npz"
-    out = run_dir(results, task.name, algo, trajectories, seed, causal_entropy)
+    out = run_dir(results, task.name, algo, trajectories, seed, causal_entropy, root)
     config: dict[str, Any] = {
         "task": task.name,
         "algo": algo,
@@ -129,6 +138,12 @@ def run(
 def _run_bc(out: Path, task: Task, demos: Demos, seed: int, config: dict[str, Any],
             cfg: BCConfig, force: bool) -> dict[str, Any]:  # fmt: skip
     ensure_writable(out)
+    with run_lock(out):
+        return _run_bc_locked(out, task, demos, seed, config, cfg, force)
+
+
+def _run_bc_locked(out: Path, task: Task, demos: Demos, seed: int, config: dict[str, Any],
+                   cfg: BCConfig, force: bool) -> dict[str, Any]:  # fmt: skip
     if not force and is_done(out, config):
         return read_json(out / "eval.json")
     (out / "eval.json").unlink(missing_ok=True)

@@ -7,7 +7,9 @@ torch or gym imports here: the report reads results through this module alone.
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import fcntl
 import importlib.metadata
 import json
 import math
@@ -15,6 +17,7 @@ import os
 import platform
 import subprocess
 import tempfile
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -24,6 +27,29 @@ os.umask(_UMASK)
 
 class ImitateError(Exception):
     """A problem with the user's input or files; the CLI prints it as one line and exits 1."""
+
+
+class RunLocked(ImitateError):
+    """Another live process is working on this run directory."""
+
+
+@contextlib.contextmanager
+def run_lock(out: Path) -> Iterator[None]:
+    """Hold an exclusive ``flock`` on ``out/.lock`` while a run works in ``out``.
+
+    Two processes never work on one run; a process that dies drops its lock with it (the
+    kernel releases ``flock`` locks of closed descriptors), so no lock outlives its holder.
+    """
+    out.mkdir(parents=True, exist_ok=True)
+    fd = os.open(out / ".lock", os.O_CREAT | os.O_RDWR, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise RunLocked(f"{out} is being worked on by another process") from None
+        yield
+    finally:
+        os.close(fd)
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:

@@ -279,6 +279,9 @@ TASKS: dict[str, Task] = {
     ]
 }
 
+ALGOS = ("bc", "fem", "gtal", "gail")
+"""The paper's four algorithms (Ho's ``bclone``, ``fem``, ``simplex``, ``ga``)."""
+
 TASK_GROUPS: dict[str, tuple[str, ...]] = {
     "classic": ("cartpole", "acrobot", "mountaincar"),
     "reacher": ("reacher",),

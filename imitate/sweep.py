@@ -1,0 +1,419 @@
+"""``imitate run-all``: the whole pipeline as one resumable sweep (paper App. B, Table 3 grid).
+
+A sweep is a list of jobs: the missing experts, then the missing datasets, then every run of the
+grid (algorithm x task x dataset size x seed, the loop of Ho's ``im_pipeline.py``).  Finished
+work (an ``eval.json`` whose config matches) is skipped; a run that raises is recorded in
+``failed.json`` and retried next time, and never stops the others.  Each run holds an ``flock``
+on its directory while it works, so two sweeps on one results directory never run the same run,
+and a dead process cannot hold the lock (the kernel drops it).  Executors: a local process pool,
+or Ray tasks that carry their inputs and bring their outputs back (no shared filesystem needed).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import json
+import math
+import os
+import time
+import traceback
+from collections.abc import Callable
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from dataclasses import dataclass
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any
+
+from imitate.runs import ImitateError, RunLocked, read_json, run_lock, write_json
+from imitate.tasks import ALGOS, TASK_GROUPS, TASKS, Task, get_task
+
+REACHER_LAMBDAS = (0.0, 1e-3, 1e-2)  # Table 3's Reacher block (SPEC.md section 4)
+PRESETS = ("paper", "quick", "smoke")
+QUICK_FRACTION = 5  # quick: 1/5 of Table 2's iterations, 3 seeds
+QUICK_SEEDS = 3
+
+
+@dataclass(frozen=True, slots=True)
+class Job:
+    """One unit of work: an expert, or one imitation run."""
+
+    kind: str
+    """``expert`` or ``run``."""
+    task: str
+    algo: str = "expert"
+    trajectories: int = 0
+    seed: int = 0
+    causal_entropy: float = 0.0
+    iterations: int | None = None
+    """TRPO iterations (BC: minibatch steps); None: the task's default."""
+    batch_size: int | None = None
+    root: str = "runs"
+
+    @property
+    def label(self) -> str:
+        """Short human name."""
+        if self.kind == "expert":
+            return f"expert {self.task}"
+        ent = f" lambda={self.causal_entropy:g}" if self.causal_entropy else ""
+        return f"{self.algo} {self.task} k={self.trajectories}{ent} seed={self.seed}"
+
+    def out_dir(self, results: Path) -> Path:
+        """Where the job writes."""
+        if self.kind == "expert":
+            return results / "experts" / self.task
+        from imitate.imitation import run_dir
+
+        return run_dir(results, self.task, self.algo, self.trajectories, self.seed,
+                       self.causal_entropy, self.root)  # fmt: skip
+
+    def budget(self) -> tuple[int, int]:
+        """(iterations, pairs per iteration) actually used; BC: (steps, 0)."""
+        t = TASKS[self.task]
+        if self.kind == "expert":
+            return self.iterations or t.expert_iters, self.batch_size or t.expert_batch
+        if self.algo == "bc":
+            return self.iterations or t.bc_steps, 0
+        return self.iterations or t.imitation_iters, self.batch_size or t.steps_per_iter
+
+    @property
+    def env_steps(self) -> int:
+        """Nominal env steps the job costs (training only)."""
+        iters, batch = self.budget()
+        return iters * batch
+
+
+def resolve_tasks(spec: str) -> list[str]:
+    """``cartpole,hopper`` or group names (classic, mujoco, reacher, all) -> task names."""
+    names: list[str] = []
+    for part in (p.strip() for p in spec.split(",") if p.strip()):
+        for name in TASK_GROUPS.get(part, (part,)):
+            get_task(name)
+            if name not in names:
+                names.append(name)
+    if not names:
+        raise ImitateError("no tasks given")
+    return names
+
+
+def grid(tasks: list[str], algos: list[str], preset: str, seeds: int | None = None) -> list[Job]:
+    """The runs of ``preset`` for ``tasks`` and ``algos`` (experts not included).
+
+    ``paper``: Table 2 budgets, the appendix's dataset sizes and runs per configuration
+    (7 / 5 / 1), and for Reacher BC plus GAIL at lambda 0, 1e-3, 1e-2.  ``quick``: 1/5 of the
+    TRPO iterations and 3 seeds.  ``smoke``: 2 iterations of 500 pairs, 1 seed, the smallest
+    and largest dataset sizes, for tests.
+    """
+    if preset not in PRESETS:
+        raise ImitateError(f"unknown preset {preset!r}; choose one of: {', '.join(PRESETS)}")
+    for a in algos:
+        if a not in ALGOS:
+            raise ImitateError(f"unknown algorithm {a!r}; choose one of: {', '.join(ALGOS)}")
+    if seeds is not None and seeds <= 0:
+        raise ImitateError(f"--seeds must be positive, got {seeds}")
+    jobs = []
+    root = "runs" if preset == "paper" else f"runs-{preset}"
+    for name in tasks:
+        t = TASKS[name]
+        n_seeds = (
+            seeds or {"paper": t.seeds, "quick": min(QUICK_SEEDS, t.seeds), "smoke": 1}[preset]
+        )
+        sizes = t.dataset_sizes if preset != "smoke" else (t.dataset_sizes[0], t.dataset_sizes[-1])
+        variants = [(a, 0.0) for a in algos]
+        if name == "reacher":  # Table 3's Reacher block: BC and GAIL at three lambdas
+            variants = [(a, lam) for a in algos if a in ("bc", "gail")
+                        for lam in (REACHER_LAMBDAS if a == "gail" else (0.0,))]  # fmt: skip
+        for algo, lam in variants:
+            for k in sizes:
+                for s in range(n_seeds):
+                    iters, batch = _preset_budget(t, algo, preset)
+                    jobs.append(Job("run", name, algo, k, s, lam, iters, batch, root))
+    return jobs
+
+
+def _preset_budget(t: Task, algo: str, preset: str) -> tuple[int | None, int | None]:
+    if preset == "paper":
+        return None, None
+    if preset == "smoke":
+        return (50, None) if algo == "bc" else (2, 500)
+    if algo == "bc":
+        return None, None  # BC is cheap: the paper's steps
+    return math.ceil(t.imitation_iters / QUICK_FRACTION), None
+
+
+def expert_job(task: str, preset: str) -> Job:
+    """The expert a task needs (paper budget, except ``smoke``: 3 iterations of 500 pairs)."""
+    return (
+        Job("expert", task, iterations=3, batch_size=500)
+        if preset == "smoke"
+        else Job("expert", task)
+    )
+
+
+def status(job: Job, results: Path) -> str:
+    """``done``, ``failed`` or ``pending`` (``done``: an ``eval.json`` of this job's config)."""
+    out = job.out_dir(results)
+    if job.kind == "expert":
+        return (
+            "done" if (out / "eval.json").exists() and (out / "policy.pt").exists() else "pending"
+        )
+    if (out / "eval.json").exists() and _config_matches(out / "config.json", job):
+        return "done"
+    return "failed" if (out / "failed.json").exists() else "pending"
+
+
+def _config_matches(path: Path, job: Job) -> bool:
+    try:
+        c = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError):
+        return False
+    keys = {"task": job.task, "algo": job.algo, "trajectories": job.trajectories,
+            "seed": job.seed, "causal_entropy": job.causal_entropy}  # fmt: skip
+    if any(c.get(k) != v for k, v in keys.items()):
+        return False
+    iters, batch = job.budget()
+    if job.algo == "bc":
+        return c.get("bc", {}).get("steps") == iters
+    return (c.get("trpo", {}).get("iterations"), c.get("trpo", {}).get("batch_size")) == (
+        iters, batch
+    )  # fmt: skip
+
+
+def execute(job: Job, results: Path, force: bool = False) -> dict[str, Any]:
+    """Run one job in this process; never raises (failures are returned and recorded)."""
+    import torch
+
+    torch.set_num_threads(1)
+    os.environ["IMITATE_QUIET"] = "1"
+    out = job.out_dir(results)
+    t0 = time.perf_counter()
+    try:
+        if job.kind == "expert":
+            from imitate.expert import train_expert
+
+            record = train_expert(get_task(job.task), results, job.seed, job.iterations,
+                                  job.batch_size)  # fmt: skip
+        else:
+            from imitate.imitation import run
+
+            stale = (out / "config.json").exists() and not _config_matches(
+                out / "config.json", job
+            )  # a run of another budget in this place: this sweep's budget replaces it
+            record = run(get_task(job.task), job.algo, job.trajectories, job.seed, results,
+                         job.iterations, job.batch_size, job.causal_entropy, None,
+                         force or stale, job.root)  # fmt: skip
+        (out / "failed.json").unlink(missing_ok=True)
+        return {"job": job, "status": "done", "mean": record["mean"], "std": record["std"],
+                "wall_s": time.perf_counter() - t0}  # fmt: skip
+    except RunLocked:
+        return {"job": job, "status": "locked", "wall_s": 0.0}
+    except Exception as e:  # noqa: BLE001 - one failed run must not take the sweep down
+        msg = str(e).splitlines()[0] if str(e) else type(e).__name__
+        write_json(out / "failed.json", {"job": dataclasses.asdict(job), "error": msg,
+                                         "traceback": traceback.format_exc()})  # fmt: skip
+        return {"job": job, "status": "failed", "error": msg,
+                "wall_s": time.perf_counter() - t0}  # fmt: skip
+
+
+def ensure_dataset(task: str, results: Path) -> None:
+    """Sample the task's dataset if missing (from its expert)."""
+    from imitate.demos import data_dir, sample_data
+
+    if not (data_dir(results, task) / "demos.npz").exists():
+        sample_data(get_task(task), results)
+
+
+Executor = Callable[[list[Job], Path, bool, Callable[[dict[str, Any]], None]], None]
+
+
+def local_executor(jobs: int) -> Executor:
+    """A process pool of ``jobs`` workers, one torch thread each."""
+
+    def submit_all(todo: list[Job], results: Path, force: bool,
+                   done: Callable[[dict[str, Any]], None]) -> None:  # fmt: skip
+        if jobs == 1:
+            for job in todo:
+                done(execute(job, results, force))
+            return
+        with ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn")) as pool:
+            futures: set[Future] = {pool.submit(execute, j, results, force) for j in todo}
+            try:
+                while futures:
+                    finished, futures = wait(futures, return_when=FIRST_COMPLETED)
+                    for f in finished:
+                        done(f.result())
+            except KeyboardInterrupt:
+                pool.shutdown(wait=True, cancel_futures=True)
+                raise
+
+    return submit_all
+
+
+def sweep(
+    tasks: list[str],
+    algos: list[str],
+    preset: str,
+    results: Path,
+    executor: Executor,
+    seeds: int | None = None,
+    force: bool = False,
+    report: Callable[[str], None] = print,
+) -> dict[str, int]:
+    """Run the whole pipeline for the grid; returns counts of done / failed / locked jobs."""
+    runs = grid(tasks, algos, preset, seeds)
+    counts = {"done": 0, "failed": 0, "locked": 0, "skipped": 0}
+    t0 = time.monotonic()
+    steps_done = [0]
+
+    def done(res: dict[str, Any]) -> None:
+        job, st = res["job"], res["status"]
+        counts[st] += 1
+        if st == "done":
+            steps_done[0] += job.env_steps
+            msg = f"{res['mean']:.2f} +/- {res['std']:.2f}"
+        elif st == "failed":
+            msg = f"FAILED: {res['error']}"
+        else:
+            msg = "running in another sweep"
+        rate = steps_done[0] / max(time.monotonic() - t0, 1e-9)
+        report(f"[{sum(counts.values())}/{total}] {job.label}: {msg} ({res['wall_s']:.0f}s, "
+               f"{rate:,.0f} env steps/s overall)")  # fmt: skip
+
+    experts = [expert_job(t, preset) for t in tasks]
+    todo_experts = [j for j in experts if status(j, results) != "done"]
+    todo_runs = [j for j in runs if force or status(j, results) != "done"]
+    counts["skipped"] = len(runs) - len(todo_runs)
+    total = len(todo_experts) + len(todo_runs)
+    report(f"{len(runs)} runs in the grid: {counts['skipped']} done, {len(todo_runs)} to run; "
+           f"{len(todo_experts)} experts to train")  # fmt: skip
+    if todo_experts:
+        executor(todo_experts, results, False, done)
+    ready = set()
+    for t in tasks:
+        if status(expert_job(t, preset), results) == "done":
+            try:
+                ensure_dataset(t, results)
+                ready.add(t)
+            except ImitateError as e:
+                report(f"dataset {t}: FAILED: {e}")
+    blocked = [j for j in todo_runs if j.task not in ready]
+    counts["failed"] += len(blocked)
+    executor([j for j in todo_runs if j.task in ready], results, force, done)
+    return counts
+
+
+def dry_run(tasks: list[str], algos: list[str], preset: str, results: Path,
+            seeds: int | None = None) -> list[dict[str, Any]]:  # fmt: skip
+    """Per task and algorithm: done / pending / failed counts and env steps still to do."""
+    rows: dict[tuple[str, str], dict[str, Any]] = {}
+    for job in grid(tasks, algos, preset, seeds):
+        algo = job.algo if not job.causal_entropy else f"{job.algo} l={job.causal_entropy:g}"
+        row = rows.setdefault(
+            (job.task, algo),
+            {
+                "task": job.task,
+                "algo": algo,
+                "done": 0,
+                "pending": 0,
+                "failed": 0,
+                "env_steps_left": 0,
+            },
+        )
+        st = status(job, results)
+        row[st] += 1
+        if st != "done":
+            row["env_steps_left"] += job.env_steps
+    for t in tasks:
+        ej = expert_job(t, preset)
+        if status(ej, results) != "done":
+            rows[(t, "expert")] = {"task": t, "algo": "expert", "done": 0, "pending": 1,
+                                   "failed": 0, "env_steps_left": ej.env_steps}  # fmt: skip
+    return list(rows.values())
+
+
+def summary(tasks: list[str], algos: list[str], preset: str, results: Path,
+            seeds: int | None = None) -> list[dict[str, Any]]:  # fmt: skip
+    """Mean over runs of per-run mean return, and the population std across runs, per cell."""
+    import numpy as np
+
+    cells: dict[tuple, list[float]] = {}
+    for job in grid(tasks, algos, preset, seeds):
+        key = (job.task, job.trajectories, job.algo, job.causal_entropy)
+        cells.setdefault(key, [])
+        if status(job, results) == "done":
+            cells[key].append(float(read_json(job.out_dir(results) / "eval.json")["mean"]))
+    return [{"task": k[0], "trajectories": k[1], "algo": k[2], "causal_entropy": k[3],
+             "runs": len(v), "mean": float(np.mean(v)) if v else None,
+             "std": float(np.std(v)) if v else None} for k, v in cells.items()]  # fmt: skip
+
+
+def _job_inputs(job: Job, results: Path) -> dict[str, bytes]:
+    """Files a job needs, relative to the results directory, for executors without shared disk."""
+    files: dict[str, bytes] = {}
+    if job.kind == "run":
+        rel = Path("data") / job.task / "demos.npz"
+        files[str(rel)] = (results / rel).read_bytes()
+    ckpt = job.out_dir(results) / "checkpoint.pt"
+    if ckpt.exists():  # resume where an interrupted attempt stopped
+        files[str(ckpt.relative_to(results))] = ckpt.read_bytes()
+    return files
+
+
+def run_packed(
+    job: Job, inputs: dict[str, bytes], force: bool
+) -> tuple[dict[str, Any], dict[str, bytes]]:
+    """Run ``job`` in a scratch results directory built from ``inputs``; return its outputs."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="imitate-") as tmp:
+        root = Path(tmp)
+        for rel, data in inputs.items():
+            (root / rel).parent.mkdir(parents=True, exist_ok=True)
+            (root / rel).write_bytes(data)
+        res = execute(job, root, force)
+        out = job.out_dir(root)
+        files = {str(p.relative_to(root)): p.read_bytes() for p in out.iterdir()
+                 if p.is_file() and not p.name.startswith(".")}  # fmt: skip
+    return res, files
+
+
+def ray_executor(address: str | None) -> Executor:
+    """Each job a Ray task with ``num_cpus=1``; inputs travel with it, outputs come back here."""
+    try:
+        import ray
+    except ImportError:
+        raise ImitateError("the Ray executor needs `pip install 'imitate[ray]'`") from None
+
+    def submit_all(todo: list[Job], results: Path, force: bool,
+                   done: Callable[[dict[str, Any]], None]) -> None:  # fmt: skip
+        if not todo:
+            return
+        if not ray.is_initialized():
+            ray.init(address=address, include_dashboard=False, log_to_driver=False,
+                     configure_logging=False)  # fmt: skip
+        remote = ray.remote(num_cpus=1, max_retries=0)(run_packed)
+        with contextlib.ExitStack() as locks:
+            pending = {}
+            for job in todo:  # the driver holds each run's lock while its task is out
+                try:
+                    locks.enter_context(run_lock(job.out_dir(results)))
+                except RunLocked:
+                    done({"job": job, "status": "locked", "wall_s": 0.0})
+                    continue
+                pending[remote.remote(job, _job_inputs(job, results), force)] = job
+            while pending:
+                ready, _ = ray.wait(list(pending), num_returns=1)
+                job = pending.pop(ready[0])
+                try:
+                    res, files = ray.get(ready[0])
+                except Exception as e:  # noqa: BLE001 - a lost worker fails one job, not all
+                    res, files = {"job": job, "status": "failed", "error": str(e)[:200],
+                                  "wall_s": 0.0}, {}  # fmt: skip
+                from imitate.runs import atomic_write_bytes
+
+                # eval.json, the completion marker, lands last
+                for rel in sorted(files, key=lambda r: r.endswith("eval.json")):
+                    atomic_write_bytes(results / rel, files[rel])
+                done(res)
+
+    return submit_all
