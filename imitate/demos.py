@@ -26,6 +26,7 @@ from imitate.rollout import Sampler
 from imitate.runs import (
     ImitateError,
     atomic_write_bytes,
+    clean_stale_tmp,
     ensure_writable,
     provenance,
     read_json,
@@ -186,6 +187,7 @@ def sample_data(
         ):
             load_dataset(demos_path, task)  # still valid?
             return meta
+    clean_stale_tmp(out)
     sampler = Sampler(task)
     # The stochastic expert (deterministic_expert: false, SPEC.md section 1.2).
     batch = sampler.sample(policy.actor(deterministic=False), seed=(seed, 0xDA7A), episodes=n)

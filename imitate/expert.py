@@ -142,7 +142,7 @@ def train_expert(
     return run_trpo(out, task, state, cfg, seed, config, f"expert {task.name}", force)
 
 
-RUN_FILES = ("eval.json", "checkpoint.pt", "policy.pt", "progress.csv", "timing.csv")
+RUN_FILES = ("eval.json", "checkpoint.pt", "policy.pt", "progress.csv", "timing.csv", "wall.json")
 
 
 def run_trpo(
@@ -179,7 +179,7 @@ def _run_trpo_locked(
         for name in RUN_FILES:
             (out / name).unlink(missing_ok=True)
     if is_done(out, config):
-        return read_json(out / "eval.json")
+        return {**read_json(out / "eval.json"), "reused": True}
     eval_path, ckpt_path = out / "eval.json", out / "checkpoint.pt"
     rows: list[dict[str, Any]] = []
     timing: list[dict[str, Any]] = []
@@ -211,9 +211,11 @@ def _run_trpo_locked(
     t0 = time.perf_counter()
     ev = evaluate(sampler, state.policy.actor(deterministic=True), task.eval_trajs, seed)
     train_s = float(sum(t["sample_s"] + t["update_s"] for t in timing))
+    # Wall times apart from eval.json, so that eval.json is a pure function of the seed.
+    write_json(out / "wall.json", {"train_s": train_s, "eval_s": time.perf_counter() - t0,
+                                   "env_steps": state.env_steps})  # fmt: skip
     record = evaluation(ev.returns, ev.lengths, deterministic=True, seed=seed,
-                        env_steps=state.env_steps, eval_s=time.perf_counter() - t0,
-                        train_s=train_s)  # fmt: skip
+                        env_steps=state.env_steps)  # fmt: skip
     write_json(eval_path, record)
     return record
 

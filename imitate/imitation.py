@@ -145,7 +145,7 @@ def _run_bc(out: Path, task: Task, demos: Demos, seed: int, config: dict[str, An
 def _run_bc_locked(out: Path, task: Task, demos: Demos, seed: int, config: dict[str, Any],
                    cfg: BCConfig, force: bool) -> dict[str, Any]:  # fmt: skip
     if not force and is_done(out, config):
-        return read_json(out / "eval.json")
+        return {**read_json(out / "eval.json"), "reused": True}
     (out / "eval.json").unlink(missing_ok=True)
     write_json(out / "config.json", {**config, **provenance()})
     progress = CSVLog(out / "progress.csv", [])
@@ -153,10 +153,9 @@ def _run_bc_locked(out: Path, task: Task, demos: Demos, seed: int, config: dict[
     t0 = time.perf_counter()
     best = train_bc(policy, demos.obs, demos.acts, cfg, np.random.default_rng([seed, 0xBC]),
                     progress.append)  # fmt: skip
-    train_s = time.perf_counter() - t0
     save_policy(out / "policy.pt", best, task)
     ev = evaluate(Sampler(task), best.actor(deterministic=True), task.eval_trajs, seed)
-    record = evaluation(ev.returns, ev.lengths, deterministic=True, seed=seed, env_steps=0,
-                        train_s=train_s)  # fmt: skip
+    write_json(out / "wall.json", {"train_s": time.perf_counter() - t0, "env_steps": 0})
+    record = evaluation(ev.returns, ev.lengths, deterministic=True, seed=seed, env_steps=0)
     write_json(out / "eval.json", record)
     return record

@@ -47,9 +47,16 @@ def run_lock(out: Path) -> Iterator[None]:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             raise RunLocked(f"{out} is being worked on by another process") from None
+        clean_stale_tmp(out)  # we hold the lock: any temp file here is a dead writer's
         yield
     finally:
         os.close(fd)
+
+
+def clean_stale_tmp(directory: Path) -> None:
+    """Remove temp files that a killed writer left in ``directory``."""
+    for p in directory.glob(".*.tmp"):
+        p.unlink(missing_ok=True)
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:

@@ -203,7 +203,8 @@ def execute(job: Job, results: Path, force: bool = False) -> dict[str, Any]:
                          job.iterations, job.batch_size, job.causal_entropy, None,
                          force or stale, job.root)  # fmt: skip
         (out / "failed.json").unlink(missing_ok=True)
-        return {"job": job, "status": "done", "mean": record["mean"], "std": record["std"],
+        st = "skipped" if record.get("reused") else "done"  # finished meanwhile elsewhere
+        return {"job": job, "status": st, "mean": record["mean"], "std": record["std"],
                 "wall_s": time.perf_counter() - t0}  # fmt: skip
     except RunLocked:
         return {"job": job, "status": "locked", "wall_s": 0.0}
@@ -273,6 +274,8 @@ def sweep(
             msg = f"{res['mean']:.2f} +/- {res['std']:.2f}"
         elif st == "failed":
             msg = f"FAILED: {res['error']}"
+        elif st == "skipped":
+            msg = "finished by another sweep"
         else:
             msg = "running in another sweep"
         rate = steps_done[0] / max(time.monotonic() - t0, 1e-9)

@@ -97,5 +97,5 @@ def test_finished_expert_is_skipped(tmp_path):
     first = train_expert(TASKS["cartpole"], tmp_path, seed=0, iterations=2)
     mtime = Path(tmp_path / "experts/cartpole/policy.pt").stat().st_mtime_ns
     again = train_expert(TASKS["cartpole"], tmp_path, seed=0, iterations=2)
-    assert again == first
+    assert again.pop("reused") is True and again == first
     assert Path(tmp_path / "experts/cartpole/policy.pt").stat().st_mtime_ns == mtime

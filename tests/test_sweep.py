@@ -1,0 +1,139 @@
+"""run-all: the paper grid, resuming after SIGKILL, failures, concurrent sweeps, Ray."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections import Counter
+from pathlib import Path
+
+import pytest
+
+from imitate import sweep
+from imitate.runs import ImitateError
+from imitate.tasks import UnknownTaskError
+
+CMD = [sys.executable, "-m", "imitate", "run-all", "--preset", "smoke"]
+
+
+def test_paper_grid_has_exactly_the_appendix_cells():
+    classic = sweep.grid(sweep.resolve_tasks("classic"), list(sweep.ALGOS), "paper")
+    assert len(classic) == 336  # 3 tasks x 4 algorithms x 4 sizes x 7 runs
+    assert Counter(j.trajectories for j in classic) == {1: 84, 4: 84, 7: 84, 10: 84}
+    reacher = sweep.grid(["reacher"], list(sweep.ALGOS), "paper")
+    assert len(reacher) == 84  # (BC + GAIL at 3 lambdas) x 3 sizes x 7 runs
+    assert {(j.algo, j.causal_entropy) for j in reacher} == {
+        ("bc", 0.0), ("gail", 0.0), ("gail", 0.001), ("gail", 0.01)}  # fmt: skip
+    loco = sweep.grid(["halfcheetah", "hopper", "walker", "ant"], list(sweep.ALGOS), "paper")
+    assert len(loco) == 4 * 4 * 4 * 5
+    assert len(sweep.grid(["humanoid"], list(sweep.ALGOS), "paper")) == 4 * 3
+    # Table 2 budgets: the paper grid uses the task defaults (301 x 5000 for classic control).
+    assert {j.budget() for j in classic if j.algo != "bc"} == {(301, 5000)}
+    assert sweep.resolve_tasks("all") == sweep.resolve_tasks("classic,reacher,mujoco")
+
+
+def test_bad_grid_options():
+    with pytest.raises(ImitateError, match="unknown preset"):
+        sweep.grid(["cartpole"], ["gail"], "huge")
+    with pytest.raises(ImitateError, match="unknown algorithm"):
+        sweep.grid(["cartpole"], ["dagger"], "paper")
+    with pytest.raises(UnknownTaskError, match="unknown task"):
+        sweep.resolve_tasks("cartpole,pong")
+    with pytest.raises(ImitateError, match="--seeds must be positive"):
+        sweep.grid(["cartpole"], ["gail"], "paper", seeds=0)
+
+
+def _evals(results: Path) -> dict[str, list[float]]:
+    return {str(p.relative_to(results)): json.loads(p.read_text())["returns"]
+            for p in sorted(results.rglob("eval.json"))}  # fmt: skip
+
+
+def _setup(tmp: Path, cartpole_results: Path) -> Path:
+    # Share the committed CartPole expert and dataset, so the sweep only runs the grid.
+    tmp.mkdir()
+    for sub in ("data", "experts"):
+        (tmp / sub).symlink_to(cartpole_results / sub)
+    (cartpole_results / "experts/cartpole/eval.json").write_text('{"returns": [200.0]}')
+    return tmp
+
+
+def test_sigkill_mid_sweep_then_rerun_matches_uninterrupted(tmp_path, cartpole_results):
+    ref = _setup(tmp_path / "ref", cartpole_results)
+    subprocess.run([*CMD, "--results", str(ref), "--jobs", "2"], check=True, capture_output=True)
+    out = _setup(tmp_path / "killed", cartpole_results)
+    proc = subprocess.Popen([*CMD, "--results", str(out), "--jobs", "2"], start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and len(list(out.rglob("runs-smoke/**/eval.json"))) < 3:
+        time.sleep(0.02)
+    os.killpg(proc.pid, signal.SIGKILL)  # the sweep and its workers, mid-way
+    proc.wait()
+    assert 3 <= len(list(out.rglob("runs-smoke/**/eval.json"))) < 8
+    subprocess.run([*CMD, "--results", str(out), "--jobs", "2"], check=True, capture_output=True)
+    assert _evals(out) == _evals(ref) and len(_evals(ref)) == 8  # rglob skips the linked expert
+    assert not list(out.rglob("*.tmp"))
+
+
+def test_failed_run_does_not_stop_the_sweep_and_is_retried(tmp_path, cartpole_results, monkeypatch):
+    results = _setup(tmp_path / "r", cartpole_results)
+    import imitate.imitation
+
+    real_run = imitate.imitation.run
+
+    def flaky(task, algo, *args, **kwargs):
+        if algo == "fem":
+            raise RuntimeError("simulated crash in fem")
+        return real_run(task, algo, *args, **kwargs)
+
+    monkeypatch.setattr(imitate.imitation, "run", flaky)
+    lines: list[str] = []
+    counts = sweep.sweep(["cartpole"], list(sweep.ALGOS), "smoke", results,
+                         sweep.local_executor(1), report=lines.append)  # fmt: skip
+    assert counts["failed"] == 2 and counts["done"] == 6
+    failed = results / "runs-smoke/cartpole/fem/trajs-1/seed-0/failed.json"
+    assert "simulated crash in fem" in json.loads(failed.read_text())["error"]
+    assert any("FAILED: simulated crash in fem" in line for line in lines)
+    monkeypatch.setattr(imitate.imitation, "run", real_run)
+    counts = sweep.sweep(["cartpole"], list(sweep.ALGOS), "smoke", results,
+                         sweep.local_executor(1), report=lines.append)  # fmt: skip
+    assert counts == {"done": 2, "failed": 0, "locked": 0, "skipped": 6}
+    assert not failed.exists()
+
+
+def test_two_concurrent_sweeps_never_duplicate_a_run(tmp_path, cartpole_results):
+    results = _setup(tmp_path / "r", cartpole_results)
+    procs = [subprocess.Popen([*CMD, "--results", str(results), "--jobs", "1"],
+                              stdout=subprocess.PIPE, text=True) for _ in range(2)]  # fmt: skip
+    outputs = [p.communicate(timeout=300)[0] for p in procs]
+    assert all(p.returncode == 0 for p in procs), outputs
+    ran = [line.split(": ")[0].split("] ")[1] for out in outputs for line in out.splitlines()
+           if line.startswith("[") and "+/-" in line]  # fmt: skip
+    assert len(ran) == len(set(ran)) == 8, outputs  # each run ran in exactly one sweep
+    assert len(_evals(results)) == 8
+
+
+def test_dry_run_counts(tmp_path, cartpole_results):
+    results = _setup(tmp_path / "r", cartpole_results)
+    rows = sweep.dry_run(["cartpole"], ["gail", "bc"], "smoke", results)
+    assert {r["algo"]: (r["done"], r["pending"], r["env_steps_left"]) for r in rows} == {
+        "gail": (0, 2, 2 * 2 * 500), "bc": (0, 2, 0)}  # fmt: skip
+
+
+def test_ray_executor_matches_local(tmp_path, cartpole_results):
+    ray = pytest.importorskip("ray")
+    local = _setup(tmp_path / "local", cartpole_results)
+    remote = _setup(tmp_path / "ray", cartpole_results)
+    sweep.sweep(["cartpole"], ["gail"], "smoke", local, sweep.local_executor(1),
+                report=lambda s: None)  # fmt: skip
+    try:
+        counts = sweep.sweep(["cartpole"], ["gail"], "smoke", remote,
+                             sweep.ray_executor(None), report=lambda s: None)  # fmt: skip
+    finally:
+        ray.shutdown()
+    assert counts["done"] == 2
+    assert _evals(remote) == _evals(local)
+    for p in local.rglob("runs-smoke/**/progress.csv"):
+        assert (remote / p.relative_to(local)).read_text() == p.read_text()
+        assert (remote / p.relative_to(local)).with_name("policy.pt").exists()
