@@ -291,6 +291,28 @@ def run_all_cmd(
         raise ImitateError(f"{counts['failed']} jobs failed (see failed.json); rerun to retry")
 
 
+@app.command("report")
+@clean_errors
+def report_cmd(
+    results: ResultsOpt = Path("results"),
+    out: Annotated[
+        Path | None, typer.Option(help="Output directory (default results/report).")
+    ] = None,
+    runs: Annotated[str, typer.Option(help="Runs folder under --results (runs, runs-quick).")] = (
+        "runs"
+    ),
+) -> None:
+    """Write Tables 1-3 (Markdown, CSV, LaTeX), Figure 1 and learning curves beside the paper's."""
+    from imitate.report import write_report
+
+    if not results.is_dir():
+        raise ImitateError(f"results directory {results} does not exist")
+    info = write_report(results, out, runs)
+    for p in info["problems"]:
+        typer.echo(p, err=True)
+    typer.echo(f"report of {info['runs']} runs ({info['cells']} Table 3 cells) -> {info['out']}")
+
+
 def main() -> None:
     """Entry point for ``python -m imitate``."""
     app(prog_name="imitate")

@@ -14,9 +14,24 @@ ALLOWED = {
     "rollout": {"envs", "nets", "tasks"},
     "costs": {"rollout", "nets", "config"},
     "trpo": {"rollout", "nets", "config", "costs"},
-    "bc": {"rollout", "nets", "config"},
+    "bc": {"nets"},
     "display": set(),
     "expert": {"config", "costs", "display", "nets", "rollout", "runs", "tasks", "trpo", "envs"},
+    "demos": {"expert", "rollout", "runs", "tasks"},
+    "imitation": {
+        "bc",
+        "config",
+        "costs",
+        "demos",
+        "expert",
+        "nets",
+        "rollout",
+        "runs",
+        "tasks",
+        "trpo",
+    },  # fmt: skip
+    "sweep": {"runs", "tasks", "imitation", "expert", "demos"},
+    "report": {"runs", "tasks"},
 }
 HEAVY = {"torch", "gymnasium", "mujoco"}
 
@@ -43,5 +58,5 @@ def test_imports_point_downward():
 def test_nothing_imports_cli_and_registry_is_light():
     for path in PKG.glob("*.py"):
         assert "imitate.cli" not in _imports(path) or path.name == "__main__.py"
-    for light in ("tasks", "config", "runs"):
+    for light in ("tasks", "config", "runs", "report"):
         assert not {n.split(".")[0] for n in _imports(PKG / f"{light}.py")} & HEAVY

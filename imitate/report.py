@@ -1,0 +1,395 @@
+"""Stage 4: Tables 1-3 and Figure 1 of the paper, ours beside theirs (App. B; SPEC.md section 7).
+
+Reads files only (``config.json``, ``eval.json``, ``progress.csv``, ``table1.json``) and never
+imports torch, so it runs in seconds anywhere.  A Table 3 cell is, as in the camera-ready
+appendix, the mean over runs of each run's mean return, +/- the population std across runs of
+those per-run means.  Cells run with fewer runs or a smaller budget than the paper are flagged;
+cells not run say so, and are never shown as zero.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from imitate.runs import atomic_write_bytes, git_revision
+from imitate.tasks import TASKS
+
+RUN_KEYS = ("task", "algo", "trajectories", "seed", "causal_entropy")
+ALGO_NAMES = {"bc": "BC", "fem": "FEM", "gtal": "GTAL", "gail": "GAIL"}
+
+
+def paper_results() -> pd.DataFrame:
+    """The paper's Tables 1 and 3, transcribed from the camera-ready appendix."""
+    with resources.files("imitate").joinpath("paper_results.csv").open() as f:
+        return pd.read_csv(f, dtype={"trajectories": "Int64"})
+
+
+@dataclass
+class Collected:
+    """Every readable run, and a line for each one that was skipped."""
+
+    runs: pd.DataFrame
+    problems: list[str] = field(default_factory=list)
+
+
+def collect(results: Path, root: str = "runs") -> Collected:
+    """One row per finished run under ``results/root``: keys, budget, per-run mean return."""
+    rows, problems = [], []
+    for cfg_path in sorted((results / root).glob("*/*/*/*/config.json")):
+        run = cfg_path.parent
+        try:
+            cfg = json.loads(cfg_path.read_text())
+            if not (run / "eval.json").exists():
+                continue  # in progress
+            ev = json.loads((run / "eval.json").read_text())
+            returns = ev["returns"]
+            if not isinstance(returns, list) or not returns:
+                raise ValueError("returns is not a non-empty list")
+            returns = np.asarray(returns, dtype=float)
+            if not np.isfinite(returns).all():
+                raise ValueError("non-finite returns")
+            row = {k: cfg[k] for k in RUN_KEYS}
+        except (json.JSONDecodeError, KeyError, TypeError, ValueError) as e:
+            problems.append(f"skipped {run}: {type(e).__name__}: {e}")
+            continue
+        trpo = cfg.get("trpo", {})
+        row.update(
+            mean_return=float(returns.mean()),
+            episodes=len(returns),
+            iterations=trpo.get("iterations", cfg.get("bc", {}).get("steps")),
+            batch_size=trpo.get("batch_size"),
+            env_steps=float(ev.get("env_steps", 0)),
+            wall_s=_wall_seconds(run, ev),
+            path=str(run),
+        )
+        rows.append(row)
+    cols = [*RUN_KEYS, "mean_return", "episodes", "iterations", "batch_size", "env_steps",
+            "wall_s", "path"]  # fmt: skip
+    return Collected(pd.DataFrame(rows, columns=cols), problems)
+
+
+def _wall_seconds(run: Path, ev: dict[str, Any]) -> float:
+    """Training wall time: ``wall.json``, else the sum of ``timing.csv``, else 0."""
+    try:
+        if (run / "wall.json").exists():
+            return float(json.loads((run / "wall.json").read_text())["train_s"])
+        if (run / "timing.csv").exists():
+            t = pd.read_csv(run / "timing.csv")
+            return float(t.sample_s.sum() + t.update_s.sum())
+    except (ValueError, KeyError, json.JSONDecodeError):
+        pass
+    return float(ev.get("train_s", 0.0))
+
+
+def table1(results: Path) -> pd.DataFrame:
+    """Task, spaces, random and expert returns: ours (from ``table1.json``) beside the paper's."""
+    paper = paper_results().set_index(["task", "algo"])
+    rows = []
+    for name, t in TASKS.items():
+        path = results / "data" / name / "table1.json"
+        ours = json.loads(path.read_text()) if path.exists() else None
+        row: dict[str, Any] = {
+            "task": name,
+            "env": f"{t.env_id} ({t.paper_env_id})",
+            "observation space": f"{t.obs_dim} (continuous)",
+            "action space": f"{t.act_dim} ({'discrete' if t.discrete else 'continuous'})",
+        }
+        for who in ("random", "expert"):
+            p = paper.loc[(name, who)]
+            row[f"{who} (ours)"] = _pm(ours[who]["mean"], ours[who]["std"]) if ours else "not run"
+            row[f"{who} (paper)"] = _pm(p["mean"], p["std"])
+            row[f"{who}_mean"] = ours[who]["mean"] if ours else np.nan
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def table2(runs: pd.DataFrame) -> pd.DataFrame:
+    """Training iterations and pairs per iteration actually used (TRPO runs) beside Table 2."""
+    rows = []
+    trpo = runs[(runs.algo != "bc") & runs.iterations.notna() & runs.batch_size.notna()]
+    for name, t in TASKS.items():
+        mine = trpo[trpo.task == name]
+        used = sorted({(int(i), int(b)) for i, b in zip(mine.iterations, mine.batch_size,
+                                                          strict=True)})  # fmt: skip
+        rows.append({
+            "task": name,
+            "iterations (ours)": ", ".join(str(i) for i, _ in used) or "not run",
+            "pairs per iteration (ours)": ", ".join(str(b) for _, b in used) or "not run",
+            "iterations (paper)": t.paper_iters,
+            "pairs per iteration (paper)": t.steps_per_iter,
+        })  # fmt: skip
+    return pd.DataFrame(rows)
+
+
+def table3(runs: pd.DataFrame) -> pd.DataFrame:
+    """Every Table 3 cell of the paper: ours (mean +/- std across runs), the paper's, flags."""
+    paper = paper_results()
+    paper = paper[paper.source == "Table 3"]
+    rows = []
+    for p in paper.itertuples():
+        t = TASKS[p.task]
+        sel = runs[(runs.task == p.task) & (runs.algo == p.algo)
+                   & (runs.trajectories == p.trajectories)
+                   & np.isclose(runs.causal_entropy.astype(float), p.causal_entropy)]  # fmt: skip
+        means = sel.mean_return.to_numpy(dtype=float)
+        paper_budget = t.bc_steps if p.algo == "bc" else t.imitation_iters
+        flags = []
+        if len(means) and len(means) < t.seeds:
+            flags.append(f"{len(means)}/{t.seeds} runs")
+        if len(sel) and (
+            (sel.iterations < paper_budget).any()
+            or (p.algo != "bc" and (sel.batch_size < t.steps_per_iter).any())
+        ):
+            flags.append("smaller budget")  # fmt: skip
+        rows.append({
+            "task": p.task, "trajectories": int(p.trajectories), "algo": p.algo,
+            "causal_entropy": float(p.causal_entropy), "runs": len(means),
+            "mean": float(means.mean()) if len(means) else np.nan,
+            "std": float(means.std()) if len(means) else np.nan,  # population std (ddof 0)
+            "paper_mean": float(p.mean), "paper_std": float(p.std) if pd.notna(p.std) else np.nan,
+            "flags": "; ".join(flags) if len(means) else "not run",
+        })  # fmt: skip
+    return pd.DataFrame(rows)
+
+
+def _pm(mean: float, std: float) -> str:
+    if pd.isna(mean):
+        return "not run"
+    return f"{mean:.2f}" if pd.isna(std) else f"{mean:.2f} ± {std:.2f}"
+
+
+def table3_wide(t3: pd.DataFrame) -> pd.DataFrame:
+    """The appendix layout: one row per task and size, ours | paper per algorithm."""
+    rows = []
+    for (task, k), g in t3.groupby(["task", "trajectories"], sort=False):
+        row: dict[str, Any] = {"task": task, "dataset size": k}
+        for r in g.itertuples():
+            name = ALGO_NAMES[r.algo] + (f" λ={r.causal_entropy:g}" if task == "reacher"
+                                         and r.algo == "gail" else "")  # fmt: skip
+            ours = _pm(r.mean, r.std) + (f" (n={r.runs})" if r.runs else "")
+            if r.flags and r.flags != "not run":
+                ours += f" [{r.flags}]"
+            row[f"{name} (ours)"] = ours
+            row[f"{name} (paper)"] = _pm(r.paper_mean, r.paper_std)
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def _write_table(out: Path, name: str, df: pd.DataFrame) -> str:
+    md = df.to_markdown(index=False) if _has_tabulate() else _markdown(df)
+    atomic_write_bytes(out / f"{name}.md", (md + "\n").encode())
+    atomic_write_bytes(out / f"{name}.csv", df.to_csv(index=False).encode())
+    atomic_write_bytes(out / f"{name}.tex", _latex(df).encode())
+    return md
+
+
+def _has_tabulate() -> bool:
+    try:
+        import tabulate  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def _markdown(df: pd.DataFrame) -> str:
+    cells = [[str(c) for c in df.columns]] + [["" if pd.isna(v) else _cell(v) for v in r]
+                                              for r in df.itertuples(index=False)]  # fmt: skip
+    lines = ["| " + " | ".join(cells[0]) + " |", "|" + "---|" * len(df.columns)]
+    lines += ["| " + " | ".join(r) + " |" for r in cells[1:]]
+    return "\n".join(lines)
+
+
+def _cell(v: Any) -> str:
+    return f"{v:.2f}" if isinstance(v, float) else str(v)
+
+
+def _latex(df: pd.DataFrame) -> str:
+    """A booktabs table (no jinja2 needed)."""
+    esc = lambda s: str(s).replace("_", r"\_").replace("±", r"$\pm$").replace("λ", r"$\lambda$")  # noqa: E731
+    lines = [r"\begin{tabular}{" + "l" * len(df.columns) + "}", r"\toprule",
+             " & ".join(esc(c) for c in df.columns) + r" \\", r"\midrule"]  # fmt: skip
+    for r in df.itertuples(index=False):
+        lines.append(" & ".join(esc("" if pd.isna(v) else _cell(v)) for v in r) + r" \\")
+    return "\n".join([*lines, r"\bottomrule", r"\end{tabular}", ""])
+
+
+def _scaler(t1: pd.DataFrame, paper: pd.DataFrame) -> dict[str, dict[str, tuple[float, float]]]:
+    """Per task: (random, expert) means, ours and the paper's, for Figure 1's scaling."""
+    p = paper[paper.source == "Table 1"].set_index(["task", "algo"])["mean"]
+    out: dict[str, dict[str, tuple[float, float]]] = {"ours": {}, "paper": {}}
+    for r in t1.itertuples():
+        out["paper"][r.task] = (float(p[(r.task, "random")]), float(p[(r.task, "expert")]))
+        if not np.isnan(r.random_mean):
+            out["ours"][r.task] = (float(r.random_mean), float(r.expert_mean))
+    return out
+
+
+def _scale(x: np.ndarray | float, bounds: tuple[float, float]) -> Any:
+    lo, hi = bounds
+    return (np.asarray(x) - lo) / (hi - lo) if hi != lo else np.asarray(x) * np.nan
+
+
+def _save(fig: Any, out: Path, name: str) -> list[Path]:
+    paths = []
+    for ext in ("png", "pdf"):
+        tmp = out / f".{name}.tmp.{ext}"
+        fig.savefig(tmp, dpi=110, bbox_inches="tight")
+        tmp.replace(out / f"{name}.{ext}")
+        paths.append(out / f"{name}.{ext}")
+    return paths
+
+
+def figures(runs: pd.DataFrame, t1: pd.DataFrame, t3: pd.DataFrame, results: Path,
+            out: Path) -> list[Path]:  # fmt: skip
+    """Figure 1(a), Figure 1(b), learning curves and the experts' training curves."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out.mkdir(parents=True, exist_ok=True)
+    scale = _scaler(t1, paper_results())
+    written: list[Path] = []
+    colors = {"bc": "tab:blue", "fem": "tab:orange", "gtal": "tab:green", "gail": "tab:red"}
+    tasks = [t for t in TASKS if t != "reacher" and t in scale["ours"] and (runs.task == t).any()]
+    if tasks:  # Figure 1(a): scaled performance against dataset size, one panel per task
+        fig, axes = plt.subplots(1, len(tasks), figsize=(3.2 * len(tasks), 3), squeeze=False)
+        for ax, task in zip(axes[0], tasks, strict=True):
+            for algo, c in colors.items():
+                sel = runs[(runs.task == task) & (runs.algo == algo)]
+                if len(sel):
+                    sel = sel.assign(s=_scale(sel.mean_return.to_numpy(), scale["ours"][task]))
+                    g = sel.groupby("trajectories").s.agg(["mean", "std"]).fillna(0)
+                    ax.plot(g.index, g["mean"], "-o", color=c, label=ALGO_NAMES[algo], ms=3)
+                    ax.fill_between(g.index, g["mean"] - g["std"], g["mean"] + g["std"],
+                                    color=c, alpha=0.2)  # fmt: skip
+                pp = t3[(t3.task == task) & (t3.algo == algo)]
+                ax.plot(pp.trajectories, _scale(pp.paper_mean.to_numpy(), scale["paper"][task]),
+                        "x--", color=c, alpha=0.6, ms=5)  # fmt: skip
+            ax.set(title=task, xlabel="expert trajectories", ylim=(-0.2, 1.2))
+        axes[0][0].set_ylabel("scaled return (random 0, expert 1)")
+        axes[0][0].legend(fontsize=7, title="solid: ours, x: paper", title_fontsize=7)
+        written += _save(fig, out, "figure1a")
+        plt.close(fig)
+    reacher = runs[runs.task == "reacher"]
+    if len(reacher) and "reacher" in scale["ours"]:  # Figure 1(b): Reacher, GAIL at each lambda
+        fig, ax = plt.subplots(figsize=(4, 3))
+        for (algo, lam), g in reacher.groupby(["algo", "causal_entropy"]):
+            s = g.assign(s=_scale(g.mean_return.to_numpy(), scale["ours"]["reacher"]))
+            m = s.groupby("trajectories").s.agg(["mean", "std"]).fillna(0)
+            label = "BC" if algo == "bc" else f"GAIL λ={lam:g}"
+            ax.errorbar(m.index, m["mean"], m["std"], marker="o", capsize=2, label=label)
+        ax.set(xlabel="expert trajectories", ylabel="scaled return", title="reacher")
+        ax.legend(fontsize=7)
+        written += _save(fig, out, "figure1b")
+        plt.close(fig)
+    written += _learning_curves(runs, out, plt)
+    written += _expert_curves(results, out, plt)
+    return written
+
+
+def _curve(run: str) -> np.ndarray | None:
+    """A run's training return per iteration, or None if its progress.csv is unreadable."""
+    try:
+        return pd.read_csv(Path(run) / "progress.csv").return_mean.to_numpy(dtype=float)
+    except (OSError, ValueError, AttributeError, pd.errors.ParserError):
+        return None
+
+
+def _learning_curves(runs: pd.DataFrame, out: Path, plt: Any) -> list[Path]:
+    written = []
+    for task, g in runs[runs.algo != "bc"].groupby("task"):
+        variants = sorted({(a, lam) for a, lam in zip(g.algo, g.causal_entropy, strict=True)})
+        fig, axes = plt.subplots(1, len(variants), figsize=(3.5 * len(variants), 3),
+                                 squeeze=False, sharey=True)  # fmt: skip
+        for ax, (algo, lam) in zip(axes[0], variants, strict=True):
+            sel = g[(g.algo == algo) & (g.causal_entropy == lam)]
+            for k, gk in sel.groupby("trajectories"):
+                curves = [c for c in map(_curve, gk.path) if c is not None and len(c)]
+                if not curves:
+                    continue
+                n = min(len(c) for c in curves)
+                arr = np.stack([c[:n] for c in curves])
+                ax.plot(arr.mean(0), label=f"k={k} ({len(arr)} runs)", lw=1)
+                ax.fill_between(np.arange(n), arr.min(0), arr.max(0), alpha=0.15)
+            name = ALGO_NAMES[algo] + (f" λ={lam:g}" if lam else "")
+            ax.set(title=f"{task} {name}", xlabel="iteration")
+            ax.legend(fontsize=6)
+        axes[0][0].set_ylabel("true return (training batch)")
+        written += _save(fig, out, f"curves_{task}")
+        plt.close(fig)
+    return written
+
+
+def _expert_curves(results: Path, out: Path, plt: Any) -> list[Path]:
+    tasks = [t for t in TASKS if (results / "experts" / t / "progress.csv").exists()]
+    if not tasks:
+        return []
+    fig, axes = plt.subplots(1, len(tasks), figsize=(3.2 * len(tasks), 3), squeeze=False)
+    for ax, task in zip(axes[0], tasks, strict=True):
+        p = pd.read_csv(results / "experts" / task / "progress.csv")
+        ax.plot(p.env_steps / 1e6, p.return_mean, lw=1)
+        ax.set(title=f"{task} expert", xlabel="env steps (M)")
+    axes[0][0].set_ylabel("true return (training batch)")
+    paths = _save(fig, out, "experts")
+    plt.close(fig)
+    return paths
+
+
+def write_report(results: Path, out: Path | None = None, root: str = "runs") -> dict[str, Any]:
+    """Write every table (Markdown, CSV, LaTeX), every figure and ``README.md`` to ``out``."""
+    out = out or results / "report"
+    out.mkdir(parents=True, exist_ok=True)
+    got = collect(results, root)
+    runs = got.runs
+    t1, t2, t3 = table1(results), table2(runs), table3(runs)
+    md1 = _write_table(out, "table1", t1.drop(columns=["random_mean", "expert_mean"]))
+    md2 = _write_table(out, "table2", t2)
+    atomic_write_bytes(out / "table3.csv", t3.to_csv(index=False).encode())
+    md3 = _write_table(out, "table3_layout", table3_wide(t3[t3.task != "reacher"]))
+    md3r = _write_table(out, "table3_reacher", table3_wide(t3[t3.task == "reacher"]))
+    atomic_write_bytes(out / "runs.csv", runs.drop(columns=["path"]).to_csv(index=False).encode())
+    figs = figures(runs, t1, t3, results, out)
+    core_h = runs.wall_s.sum() / 3600
+    cells = int((t3.runs > 0).sum())
+    lines = [
+        "# imitate report: the paper's Tables 1-3 and Figure 1, ours beside theirs",
+        "",
+        f"Regenerate: `imitate report --results {results}` (git revision {git_revision()}).",
+        f"{len(runs)} runs in {cells} of {len(t3)} Table 3 cells, "
+        f"{runs.env_steps.sum():,.0f} env steps, {core_h:.2f} core-hours of training.",
+        "Cells marked 'not run' were not run; '[n/7 runs]' and '[smaller budget]' mark cells "
+        "with fewer runs or a smaller budget than the paper.",
+        "",
+        "## Table 1: environments, random and expert performance",
+        "",
+        md1,
+        "",
+        "## Table 2: budgets of FEM, GTAL and GAIL",
+        "",
+        md2,
+        "",
+        "## Table 3: learned policy performance (mean ± std across runs of per-run means)",
+        "",
+        md3,
+        "",
+        "Reacher, GAIL at each causal-entropy weight λ:",
+        "",
+        md3r,
+        "",
+        "## Figures",
+        "",
+        *[f"![{p.stem}]({p.name})" for p in figs if p.suffix == ".png"],
+        "",
+    ]
+    if got.problems:
+        lines += ["## Skipped runs", "", *[f"- {p}" for p in got.problems], ""]
+    atomic_write_bytes(out / "README.md", "\n".join(lines).encode())
+    return {"runs": len(runs), "cells": cells, "problems": got.problems, "out": out}

@@ -1,0 +1,142 @@
+"""imitate report: the paper's numbers as data, Table 3 cells by hand, robustness, no torch."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from imitate import report
+from imitate.tasks import ALGOS
+
+
+def test_paper_csv_spot_checks_against_the_appendix():
+    p = report.paper_results()
+    cell = lambda **kw: p[np.logical_and.reduce([p[k] == v for k, v in kw.items()])]  # noqa: E731
+    assert cell(task="acrobot", algo="bc", trajectories=1)[["mean", "std"]].values.tolist() == [
+        [-130.60, 36.10]]  # fmt: skip
+    assert cell(task="hopper", algo="gail", trajectories=25)["mean"].item() == 3615.54
+    assert cell(task="reacher", algo="gail", trajectories=4, causal_entropy=0.001)[
+        "mean"].item() == -32.37  # fmt: skip
+    hum = cell(task="humanoid", algo="gail", trajectories=240)
+    assert hum["mean"].item() == 10361.94 and np.isnan(hum["std"].item())  # one run: no std
+    assert cell(task="walker", algo="expert")[["mean", "std"]].values.tolist() == [
+        [6717.08, 845.62]
+    ]
+    assert cell(task="mountaincar", algo="random")["mean"].item() == -200.0
+
+
+def test_every_paper_grid_cell_has_a_paper_row():
+    from imitate import sweep
+
+    p = report.paper_results()
+    keys = {(r.task, r.algo, int(r.trajectories), float(r.causal_entropy))
+            for r in p[p.source == "Table 3"].itertuples()}  # fmt: skip
+    grid = sweep.grid(sweep.resolve_tasks("all"), list(ALGOS), "paper")
+    cells = {(j.task, j.algo, j.trajectories, j.causal_entropy) for j in grid}
+    assert cells == keys and len(cells) == 136
+
+
+def _run(results: Path, task, algo, k, seed, returns, lam=0.0, iterations=301, batch=5000):
+    d = results / "runs" / task / algo / f"trajs-{k}" / f"seed-{seed}"
+    d.mkdir(parents=True)
+    cfg = {"task": task, "algo": algo, "trajectories": k, "seed": seed, "causal_entropy": lam}
+    cfg |= {"bc": {"steps": iterations}} if algo == "bc" else {
+        "trpo": {"iterations": iterations, "batch_size": batch}}  # fmt: skip
+    (d / "config.json").write_text(json.dumps(cfg))
+    (d / "eval.json").write_text(json.dumps({"returns": returns}))
+    return d
+
+
+def test_table3_cells_by_hand(tmp_path):
+    # SPEC.md section 7: Acrobot BC, 1 trajectory, per-run means -> -130.60 +/- 36.10.
+    means = [-91.26, -148.49, -200.00, -84.43, -142.08, -117.26, -130.68]
+    for s, m in enumerate(means):
+        _run(tmp_path, "acrobot", "bc", 1, s, [m - 1.0, m + 1.0], iterations=1001)
+    _run(tmp_path, "cartpole", "gail", 4, 0, [180.0, 190.0, 200.0])  # a cell with one run
+    _run(tmp_path, "cartpole", "fem", 4, 0, [150.0], iterations=30)  # a smaller budget
+    t3 = report.table3(report.collect(tmp_path).runs).set_index(["task", "algo", "trajectories"])
+    acro = t3.loc[("acrobot", "bc", 1)]
+    assert acro["runs"] == 7 and acro["flags"] == ""
+    # per-run means are the 2-decimal values of SPEC.md, so the std agrees to 0.01
+    assert round(acro["mean"], 2) == -130.60 and acro["std"] == pytest.approx(36.10, abs=0.01)
+    one = t3.loc[("cartpole", "gail", 4)]
+    assert (one["runs"], one["mean"], one["std"]) == (1, 190.0, 0.0)
+    assert one["flags"] == "1/7 runs" and one["paper_mean"] == 200.0
+    assert "smaller budget" in t3.loc[("cartpole", "fem", 4)]["flags"]
+    missing = t3.loc[("mountaincar", "gail", 10)]
+    assert missing["runs"] == 0 and np.isnan(missing["mean"]) and missing["flags"] == "not run"
+
+
+def test_malformed_and_partial_runs_are_reported_and_skipped(tmp_path):
+    _run(tmp_path, "cartpole", "gail", 1, 0, [200.0])
+    bad = _run(tmp_path, "cartpole", "gail", 1, 1, [200.0])
+    (bad / "eval.json").write_text('{"returns": [200.0, ')  # truncated
+    worse = _run(tmp_path, "cartpole", "gail", 1, 2, [200.0])
+    (worse / "eval.json").write_text('{"returns": "many"}')
+    nan = _run(tmp_path, "cartpole", "gail", 1, 3, [200.0])
+    (nan / "eval.json").write_text('{"returns": [NaN]}')
+    partial = _run(tmp_path, "cartpole", "gail", 1, 4, [200.0])
+    (partial / "eval.json").unlink()  # still running: not a problem, just not counted
+    got = report.collect(tmp_path)
+    assert len(got.runs) == 1 and len(got.problems) == 3
+    assert all("skipped" in p for p in got.problems)
+
+
+def test_write_report_tables_figures_readme(tmp_path):
+    for s in range(2):
+        d = _run(tmp_path, "cartpole", "gail", 1, s, [150.0 + 10 * s])
+        (d / "progress.csv").write_text("iter,return_mean\n0,20.0\n1,150.0\n")
+        _run(tmp_path, "cartpole", "bc", 1, s, [60.0 + s], iterations=1001)
+    data = tmp_path / "data/cartpole"
+    data.mkdir(parents=True)
+    (data / "table1.json").write_text(
+        json.dumps({"expert": {"mean": 200.0, "std": 0.0}, "random": {"mean": 20.0, "std": 8.0}})
+    )
+    info = report.write_report(tmp_path)
+    out = tmp_path / "report"
+    assert info["runs"] == 4 and not info["problems"]
+    for name in ("table1", "table2", "table3_layout"):
+        for ext in ("md", "csv", "tex"):
+            assert (out / f"{name}.{ext}").stat().st_size > 0
+    assert r"\toprule" in (out / "table3_layout.tex").read_text()
+    header = (out / "table3.csv").read_text().splitlines()[0].split(",")
+    assert {"task", "trajectories", "algo", "causal_entropy", "runs", "mean", "std",
+            "paper_mean", "paper_std"} <= set(header)  # fmt: skip
+    for fig in ("figure1a", "curves_cartpole"):
+        assert (out / f"{fig}.png").stat().st_size > 1000 and (out / f"{fig}.pdf").exists()
+    readme = (out / "README.md").read_text()
+    assert "155.00 ± 5.00 (n=2) [2/7 runs]" in readme and "not run" in readme
+    assert "imitate report" in readme
+
+
+def test_report_does_not_import_torch(tmp_path):
+    _run(tmp_path, "cartpole", "gail", 1, 0, [200.0])
+    code = (
+        "import sys; from typer.testing import CliRunner; from imitate.cli import app; "
+        f"r = CliRunner().invoke(app, ['report', '--results', {str(tmp_path)!r}]); "
+        "assert r.exit_code == 0, r.output; assert 'torch' not in sys.modules; print('ok')"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.stdout.strip() == "ok", out.stderr
+
+
+def test_report_on_missing_directory(tmp_path):
+    from typer.testing import CliRunner
+
+    from imitate.cli import app
+
+    r = CliRunner().invoke(app, ["report", "--results", str(tmp_path / "nope")])
+    assert r.exit_code == 1 and "does not exist" in r.output
+
+
+@pytest.mark.parametrize("name", ["table1", "table2"])
+def test_tables_name_every_task(tmp_path, name):
+    df = (
+        report.table1(tmp_path)
+        if name == "table1"
+        else report.table2(report.collect(tmp_path).runs)
+    )
+    assert len(df) == 9
