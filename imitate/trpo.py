@@ -144,20 +144,20 @@ class StepStats:
 
 def trust_region_step(
     params: list[torch.nn.Parameter],
-    objective: Callable[[], torch.Tensor],
-    constraint: Callable[[], torch.Tensor],
+    evaluate: Callable[[], tuple[torch.Tensor, torch.Tensor]],
     constraint_sub: Callable[[], torch.Tensor],
     max_kl: float,
     damping: float,
     cfg: TRPOConfig,
 ) -> StepStats:
-    """One natural-gradient step on ``params`` maximising ``objective`` (SPEC.md section 3).
+    """One natural-gradient step on ``params`` maximising an objective (SPEC.md section 3).
 
+    ``evaluate`` returns (objective, constraint) at the current ``params`` from one forward pass.
     Solves (H + damping I) x = g by CG with H the Hessian of ``constraint_sub`` (the constraint
     on a random subsample), scales the step to 1/2 s^T (H + damping I) s = max_kl, then line
-    searches with ``objective`` counted -inf where ``constraint`` > kl_wall x max_kl.
+    searches with the objective counted -inf where the constraint > kl_wall x max_kl.
     """
-    obj0 = objective()
+    obj0, _ = evaluate()
     g = torch.cat([x.reshape(-1) for x in torch.autograd.grad(obj0, params)])
     f0 = obj0.item()
     if g.abs().max().item() < 1e-6:  # Ho skips tiny gradients (optim.py)
@@ -175,18 +175,22 @@ def trust_region_step(
     expected = (g @ full_step).item()
     x0 = parameters_to_vector(params).detach()
     wall = cfg.kl_wall * max_kl
+    last = [f0, 0.0]  # objective and constraint at the last point tried
 
     @torch.no_grad()
     def f(xnew: torch.Tensor) -> float:
         vector_to_parameters(xnew, params)
-        return objective().item() if constraint().item() <= wall else -math.inf
+        obj, con = evaluate()
+        last[:] = obj.item(), con.item()
+        return last[0] if last[1] <= wall else -math.inf
 
     xnew, t = line_search(
         f, x0, f0, full_step, expected, cfg.ls_accept_ratio, cfg.ls_shrink, cfg.ls_max_backtracks
     )
     vector_to_parameters(xnew, params)
-    with torch.no_grad():
-        return StepStats(objective().item() - f0, constraint().item(), t)
+    if t == 0.0:  # rejected: back at x0, where the constraint is 0
+        return StepStats(0.0, 0.0, 0.0)
+    return StepStats(last[0] - f0, last[1], t)  # the line search stops at the accepted point
 
 
 def trpo_step(
@@ -201,24 +205,26 @@ def trpo_step(
         old_logp = policy.log_prob(old, acts)
     sub = torch.as_tensor(rng.integers(0, len(obs), max(1, round(cfg.fvp_subsample * len(obs)))))
     obs_sub, old_sub = obs[sub], old[sub]
+    current = [old]  # distribution at the last evaluated parameters
 
-    def surrogate() -> torch.Tensor:
-        return (torch.exp(policy.log_prob(policy.dist_params(obs), acts) - old_logp) * adv).mean()
+    def evaluate() -> tuple[torch.Tensor, torch.Tensor]:
+        new = policy.dist_params(obs)
+        current[0] = new.detach()
+        surrogate = (torch.exp(policy.log_prob(new, acts) - old_logp) * adv).mean()
+        return surrogate, policy.kl(old, new).mean()
 
     stats = trust_region_step(
         list(policy.parameters()),
-        surrogate,
-        lambda: policy.kl(old, policy.dist_params(obs)).mean(),
+        evaluate,
         lambda: policy.kl(old_sub, policy.dist_params(obs_sub)).mean(),
         cfg.max_kl,
         cfg.cg_damping,
         cfg,
     )
-    with torch.no_grad():
-        entropy = policy.entropy(policy.dist_params(obs)).mean().item()
+    final = current[0] if stats.step_frac > 0 else old
     return {
         "kl": stats.constraint,
-        "entropy": entropy,
+        "entropy": policy.entropy(final).mean().item(),
         "surr_gain": stats.improvement,
         "step_frac": stats.step_frac,
     }
@@ -242,10 +248,14 @@ def fit_value(
         old = value(obs_t, tf)
     sub = torch.as_tensor(rng.integers(0, len(obs), max(1, round(cfg.fvp_subsample * len(obs)))))
     mse_before = ((old - y) ** 2).mean().item()
+
+    def evaluate() -> tuple[torch.Tensor, torch.Tensor]:
+        pred = value(obs_t, tf)
+        return -((pred - y) ** 2).mean(), ((pred - old) ** 2).mean()
+
     stats = trust_region_step(
         list(value.net.parameters()),
-        lambda: -((value(obs_t, tf) - y) ** 2).mean(),
-        lambda: ((value(obs_t, tf) - old) ** 2).mean(),
+        evaluate,
         lambda: ((value(obs_t[sub], tf[sub]) - old[sub]) ** 2).mean(),
         cfg.vf_max_kl,
         cfg.vf_cg_damping,
@@ -265,12 +275,13 @@ class TrainState:
     env_steps: int = 0
 
 
-def advantages_and_targets(
-    batch: Batch, rewards: np.ndarray, value: ValueNet, task_horizon: int, cfg: TRPOConfig
+def bootstrap_values(
+    batch: Batch, value: ValueNet, task_horizon: int, cfg: TRPOConfig
 ) -> tuple[np.ndarray, np.ndarray]:
-    """GAE advantages (N,) and discounted value targets (N,) for every trajectory of ``batch``.
+    """V at every pair (N,) and after each trajectory's last step (K,).
 
-    Truncation is terminal unless ``cfg.bootstrap_truncation`` (the paper: terminal).
+    The value after the last step is 0, as in the paper, unless ``cfg.bootstrap_truncation`` and
+    the cap (not the env) ended the trajectory.
     """
     values = value.predict(batch.obs, batch.time / task_horizon)
     last = np.zeros(len(batch.lengths))
@@ -278,13 +289,35 @@ def advantages_and_targets(
         cut = ~batch.terminated
         if cut.any():
             last[cut] = value.predict(batch.final_obs[cut], batch.lengths[cut] / task_horizon)
-    adv = np.empty(batch.num_steps)
-    targets = np.empty(batch.num_steps)
-    for k, (s, n) in enumerate(zip(batch.starts, batch.lengths, strict=True)):
-        sl = slice(s, s + n)
-        adv[sl] = gae(rewards[sl], values[sl], last[k], cfg.gamma, cfg.lam)
-        targets[sl] = discounted_returns(rewards[sl], last[k], cfg.gamma)
-    return adv, targets
+    return values, last
+
+
+def advantages_and_targets(
+    batch: Batch, rewards: np.ndarray, values: np.ndarray, last: np.ndarray, cfg: TRPOConfig
+) -> tuple[np.ndarray, np.ndarray]:
+    """GAE advantages (N,) and discounted value targets (N,) for every trajectory of ``batch``.
+
+    The same recursions as ``gae`` and ``discounted_returns``, run over all trajectories at
+    once (padded to the longest), so the Python loop is over time steps, not pairs.
+    """
+    lengths, starts = batch.lengths, batch.starts
+    t_max = int(lengths.max())
+    cols = np.arange(t_max)
+    valid = cols[None, :] < lengths[:, None]  # (K, T)
+    idx = np.where(valid, starts[:, None] + cols[None, :], 0)
+    rew, val = np.where(valid, rewards[idx], 0.0), np.where(valid, values[idx], 0.0)
+    next_val = np.where(
+        cols[None, :] + 1 < lengths[:, None], np.roll(val, -1, axis=1), last[:, None]
+    )
+    deltas = rew + cfg.gamma * next_val - val
+    adv_pad, ret_pad = np.zeros_like(rew), np.zeros_like(rew)
+    acc_a, acc_r, gl = np.zeros(len(lengths)), last.astype(np.float64), cfg.gamma * cfg.lam
+    for t in range(t_max - 1, -1, -1):
+        v = valid[:, t]
+        acc_a = np.where(v, deltas[:, t] + gl * acc_a, 0.0)
+        acc_r = np.where(v, rew[:, t] + cfg.gamma * acc_r, last)
+        adv_pad[:, t], ret_pad[:, t] = acc_a, acc_r
+    return adv_pad[valid], ret_pad[valid]
 
 
 def train(
@@ -316,14 +349,15 @@ def train(
         rewards = cost.reward(batch)
         if cfg.causal_entropy > 0:  # bonus -lambda log pi(a|s), pre-update policy (SPEC 3)
             rewards = rewards - cfg.causal_entropy * _log_prob(policy, batch)
-        adv, _ = advantages_and_targets(batch, rewards, value, horizon, cfg)
+        values, last = bootstrap_values(batch, value, horizon, cfg)  # V is fixed until its fit
+        adv, _ = advantages_and_targets(batch, rewards, values, last, cfg)
         adv = (adv - adv.mean()) / (adv.std() + 1e-8)  # standardised (rl.py:340)
         row: dict[str, float] = {"iter": it}
         row.update(trpo_step(policy, batch, adv, cfg, rng))
         policy.obsnorm.update(batch.obs)
         row.update(cost.update(batch, rng))
         new_rewards = cost.reward(batch)  # V's targets omit the entropy bonus (SPEC 2)
-        _, targets = advantages_and_targets(batch, new_rewards, value, horizon, cfg)
+        _, targets = advantages_and_targets(batch, new_rewards, values, last, cfg)
         row.update(fit_value(value, batch.obs, batch.time / horizon, targets, cfg, rng))
         state.env_steps += batch.num_steps
         state.iteration += 1

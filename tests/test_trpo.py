@@ -11,6 +11,7 @@ from imitate.nets import CategoricalPolicy, GaussianPolicy, Standardizer, ValueN
 from imitate.rollout import Batch
 from imitate.trpo import (
     advantages_and_targets,
+    bootstrap_values,
     conjugate_gradient,
     discounted_returns,
     fisher_vector_product,
@@ -126,12 +127,31 @@ def test_cap_is_terminal_by_default_and_bootstraps_when_asked():
     with torch.no_grad():
         value.net[0].bias.fill_(2.0)  # V = 2 everywhere (target norm is the identity)
     cfg = TRPOConfig(gamma=0.5, lam=1.0)
-    _, targets = advantages_and_targets(batch, batch.rewards, value, 10, cfg)
+    values, last = bootstrap_values(batch, value, 10, cfg)
+    np.testing.assert_allclose(last, [0.0, 0.0])
+    _, targets = advantages_and_targets(batch, batch.rewards, values, last, cfg)
     np.testing.assert_allclose(targets, [1.5, 1.0, 1.75, 1.5, 1.0], rtol=1e-5)
     cfg_boot = TRPOConfig(gamma=0.5, lam=1.0, bootstrap_truncation=True)
-    _, targets = advantages_and_targets(batch, batch.rewards, value, 10, cfg_boot)
+    values, last = bootstrap_values(batch, value, 10, cfg_boot)
+    np.testing.assert_allclose(last, [0.0, 2.0], rtol=1e-5)  # only the truncated one
+    _, targets = advantages_and_targets(batch, batch.rewards, values, last, cfg_boot)
     # Terminated trajectory unchanged; truncated one gets 0.5^(3-t) x V(final) = 2 x 0.5^(3-t).
     np.testing.assert_allclose(targets, [1.5, 1.0, 2.0, 2.0, 2.0], rtol=1e-5)
+
+
+def test_batched_recursions_equal_the_per_trajectory_functions(rng):
+    lengths = np.array([7, 1, 12, 4])
+    n = lengths.sum()
+    batch = Batch(np.zeros((n, 1), np.float32), np.zeros((n, 1)), rng.standard_normal(n),
+                  np.concatenate([np.arange(k) for k in lengths]), lengths,
+                  np.array([True, False, False, True]), np.zeros((4, 1), np.float32))  # fmt: skip
+    values, last = rng.standard_normal(n), np.array([0.0, 0.7, -1.2, 0.0])
+    cfg = TRPOConfig(gamma=0.9, lam=0.8)
+    adv, ret = advantages_and_targets(batch, batch.rewards, values, last, cfg)
+    for s, k, lv in zip(batch.starts, lengths, last, strict=True):
+        sl = slice(s, s + k)
+        np.testing.assert_array_equal(adv[sl], gae(batch.rewards[sl], values[sl], lv, 0.9, 0.8))
+        np.testing.assert_array_equal(ret[sl], discounted_returns(batch.rewards[sl], lv, 0.9))
 
 
 def test_line_search_backtracks_to_armijo_point():
