@@ -28,6 +28,9 @@ app = typer.Typer(
 
 F = TypeVar("F", bound=Callable[..., Any])
 ResultsOpt = Annotated[Path, typer.Option("--results", help="Results directory.")]
+BackendOpt = Annotated[
+    str, typer.Option("--backend", help="Simulator: gymnasium, or envpool (optional extra).")
+]
 
 
 def _fail(msg: str) -> None:
@@ -108,6 +111,7 @@ def train_expert_cmd(
         list[str] | None, typer.Option("--set", help="TRPO override KEY=VALUE.")
     ] = None,
     force: Annotated[bool, typer.Option(help="Start over, discarding any checkpoint.")] = False,
+    backend: BackendOpt = "gymnasium",
 ) -> None:
     """Train TASK's expert with the paper's TRPO on the true reward (resumes if interrupted)."""
     t = get_task(task)
@@ -115,7 +119,7 @@ def train_expert_cmd(
     _positive("--batch-size", batch_size)
     from imitate.expert import train_expert
 
-    record = train_expert(t, results, seed, iterations, batch_size, set_ or [], force)
+    record = train_expert(t, results, seed, iterations, batch_size, set_ or [], force, backend)
     typer.echo(
         f"{task} expert: {record['mean']:.2f} +/- {record['std']:.2f} over {record['episodes']} "
         f"deterministic rollouts -> {results / 'experts' / task}"
@@ -135,6 +139,7 @@ def evaluate_cmd(
     seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
     results: ResultsOpt = Path("results"),
     json_out: Annotated[Path | None, typer.Option("--json", help="Also write the record.")] = None,
+    backend: BackendOpt = "gymnasium",
 ) -> None:
     """Score a saved policy (or the uniform-random policy) on TASK by its true return."""
     t = get_task(task)
@@ -144,11 +149,11 @@ def evaluate_cmd(
     import torch
 
     from imitate.expert import evaluation, load_policy
-    from imitate.rollout import Sampler, evaluate
+    from imitate.rollout import evaluate, make_sampler
     from imitate.runs import write_json
 
     torch.set_num_threads(1)
-    sampler = Sampler(t)
+    sampler = make_sampler(t, backend=backend)
     if random:
         actor, what = sampler.random_actor(), "random"
     else:
@@ -156,7 +161,8 @@ def evaluate_cmd(
         pol, _ = load_policy(path, t)
         actor, what = pol.actor(deterministic=not stochastic), str(path)
     ev = evaluate(sampler, actor, episodes, seed)
-    record = evaluation(ev.returns, ev.lengths, policy=what, stochastic=stochastic, seed=seed)
+    record = evaluation(ev.returns, ev.lengths, policy=what, stochastic=stochastic, seed=seed,
+                        backend=backend)  # fmt: skip
     if json_out is not None:
         write_json(json_out, record)
     typer.echo(json.dumps({k: record[k] for k in ("policy", "mean", "std", "episodes")}))
@@ -178,6 +184,7 @@ def sample_data_cmd(
     force: Annotated[
         bool, typer.Option(help="Resample even if a matching dataset exists.")
     ] = False,
+    backend: BackendOpt = "gymnasium",
 ) -> None:
     """Sample TASK's expert dataset (stochastic expert) and the Table 1 figures."""
     t = get_task(task)
@@ -185,7 +192,7 @@ def sample_data_cmd(
     from imitate.demos import data_dir, load_dataset, sample_data, subsample
 
     if not show:
-        meta = sample_data(t, results, trajectories, expert, seed, force)
+        meta = sample_data(t, results, trajectories, expert, seed, force, backend)
         typer.echo(
             f"{task}: {meta['trajectories']} trajectories, {meta['pairs']} pairs, expert return "
             f"{meta['return_mean']:.2f} +/- {meta['return_std']:.2f} -> {data_dir(results, task)}"
@@ -217,6 +224,7 @@ def run_cmd(
         list[str] | None, typer.Option("--set", help="TRPO override KEY=VALUE.")
     ] = None,
     force: Annotated[bool, typer.Option(help="Start over, discarding any checkpoint.")] = False,
+    backend: BackendOpt = "gymnasium",
 ) -> None:
     """Run one imitation run of ALGO on TASK's expert dataset (resumes if interrupted)."""
     t = get_task(task)
@@ -225,7 +233,7 @@ def run_cmd(
     from imitate.imitation import run, run_dir
 
     record = run(t, algo, trajectories, seed, results, iterations, batch_size, causal_entropy,
-                 set_ or [], force)  # fmt: skip
+                 set_ or [], force, backend=backend)  # fmt: skip
     out = run_dir(results, task, algo, trajectories, seed, causal_entropy)
     typer.echo(
         f"{algo} {task} k={trajectories} seed={seed}: {record['mean']:.2f} +/- {record['std']:.2f}"
@@ -252,6 +260,7 @@ def run_all_cmd(
     dry_run: Annotated[bool, typer.Option(help="Only print the grid and what is left.")] = False,
     results: ResultsOpt = Path("results"),
     force: Annotated[bool, typer.Option(help="Redo finished runs.")] = False,
+    backend: BackendOpt = "gymnasium",
 ) -> None:
     """Run the whole pipeline: missing experts, datasets, then every run of the grid."""
     import os
@@ -260,12 +269,12 @@ def run_all_cmd(
 
     task_list = sweep.resolve_tasks(tasks)
     algo_list = [a.strip() for a in algos.split(",") if a.strip()]
-    sweep.grid(task_list, algo_list, preset, seeds)  # validates before anything runs
+    sweep.grid(task_list, algo_list, preset, seeds, backend)  # validates before anything runs
     _positive("--jobs", jobs)
     if executor not in ("local", "ray"):
         raise ImitateError(f"unknown executor {executor!r}; choose local or ray")
     if dry_run:
-        rows = sweep.dry_run(task_list, algo_list, preset, results, seeds)
+        rows = sweep.dry_run(task_list, algo_list, preset, results, seeds, backend)
         typer.echo(f"{'task':12} {'algo':14} {'done':>5} {'pending':>8} {'failed':>7} "
                    f"{'env steps left':>15}")  # fmt: skip
         for r in rows:
@@ -276,9 +285,10 @@ def run_all_cmd(
     run_jobs = jobs or os.cpu_count() or 1
     ex = sweep.local_executor(run_jobs) if executor == "local" else sweep.ray_executor(ray_address)
     t0 = time.monotonic()
-    counts = sweep.sweep(task_list, algo_list, preset, results, ex, seeds, force, typer.echo)
+    counts = sweep.sweep(task_list, algo_list, preset, results, ex, seeds, force, typer.echo,
+                         backend)  # fmt: skip
     typer.echo(f"{'task':12} {'k':>4} {'algo':12} {'runs':>4} {'mean':>10} {'std':>8}")
-    for r in sweep.summary(task_list, algo_list, preset, results, seeds):
+    for r in sweep.summary(task_list, algo_list, preset, results, seeds, backend):
         algo = r["algo"] + (f" l={r['causal_entropy']:g}" if r["causal_entropy"] else "")
         mean = "not run" if r["mean"] is None else f"{r['mean']:.2f}"
         std = "" if r["std"] is None else f"{r['std']:.2f}"

@@ -51,6 +51,8 @@ class TRPOConfig:
     """Bootstrap V at the episode cap; the paper treats the cap as terminal (``rl.py:247``)."""
     num_envs: int = 16
     """Environments stepped together; one policy forward serves all of them."""
+    backend: str = "gymnasium"
+    """Simulator backend: ``gymnasium`` or ``envpool`` (optional extra)."""
 
     def __post_init__(self) -> None:
         if self.iterations <= 0:
@@ -63,6 +65,8 @@ class TRPOConfig:
             raise ValueError(f"fvp_subsample must be in (0, 1], got {self.fvp_subsample}")
         if self.max_kl <= 0 or self.vf_max_kl <= 0:
             raise ValueError("max_kl and vf_max_kl must be positive")
+        if self.backend not in ("gymnasium", "envpool"):
+            raise ValueError(f"unknown backend {self.backend!r}; choose gymnasium or envpool")
         if self.causal_entropy < 0:
             raise ValueError(f"causal entropy weight must be >= 0, got {self.causal_entropy}")
 

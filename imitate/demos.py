@@ -22,7 +22,7 @@ import numpy as np
 import torch
 
 from imitate.expert import load_policy
-from imitate.rollout import Sampler
+from imitate.rollout import make_sampler
 from imitate.runs import (
     ImitateError,
     atomic_write_bytes,
@@ -166,6 +166,7 @@ def sample_data(
     expert: Path | None = None,
     seed: int = 0,
     force: bool = False,
+    backend: str = "gymnasium",
 ) -> dict[str, Any]:
     """Sample (or reuse) ``task``'s expert dataset and its Table 1 figures; returns meta."""
     torch.set_num_threads(1)
@@ -188,7 +189,7 @@ def sample_data(
             load_dataset(demos_path, task)  # still valid?
             return meta
     clean_stale_tmp(out)
-    sampler = Sampler(task)
+    sampler = make_sampler(task, backend=backend)
     # The stochastic expert (deterministic_expert: false, SPEC.md section 1.2).
     batch = sampler.sample(policy.actor(deterministic=False), seed=(seed, 0xDA7A), episodes=n)
     data = Dataset(
@@ -204,6 +205,7 @@ def sample_data(
         "expert": str(expert),
         "expert_sha256": digest,
         "seed": seed,
+        "backend": backend,
         "trajectories": n,
         "pairs": int(data.lengths.sum()),
         "return_mean": float(returns.mean()),

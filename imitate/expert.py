@@ -23,7 +23,7 @@ from imitate.config import TRPOConfig, apply_overrides, to_dict
 from imitate.costs import EnvReward
 from imitate.display import ProgressDisplay
 from imitate.nets import Policy, ValueNet, make_policy, policy_spec
-from imitate.rollout import Sampler, evaluate
+from imitate.rollout import evaluate, make_sampler
 from imitate.runs import (
     CSVLog,
     ImitateError,
@@ -47,6 +47,7 @@ def expert_config(
     iterations: int | None = None,
     batch_size: int | None = None,
     overrides: list[str] | None = None,
+    backend: str = "gymnasium",
 ) -> TRPOConfig:
     """The paper's expert TRPO settings for ``task`` (SPEC.md section 8), optionally changed."""
     cfg = TRPOConfig(
@@ -56,6 +57,7 @@ def expert_config(
         lam=task.expert_lam,
         cg_damping=task.expert_cg_damping,
         vf_cg_damping=task.expert_cg_damping,
+        backend=backend,
     )
     return apply_overrides(cfg, overrides or [])
 
@@ -123,10 +125,11 @@ def train_expert(
     batch_size: int | None = None,
     overrides: list[str] | None = None,
     force: bool = False,
+    backend: str = "gymnasium",
 ) -> dict[str, Any]:
     """Train (or resume, or skip if done) ``task``'s expert; returns its ``eval.json`` record."""
     torch.set_num_threads(1)
-    cfg = expert_config(task, iterations, batch_size, overrides)
+    cfg = expert_config(task, iterations, batch_size, overrides, backend)
     config = {
         "task": task.name,
         "algo": "expert",
@@ -188,7 +191,7 @@ def _run_trpo_locked(
     eval_path.unlink(missing_ok=True)
     write_json(out / "config.json", {**config, **provenance()})
     progress, timing_log = CSVLog(out / "progress.csv", rows), CSVLog(out / "timing.csv", timing)
-    sampler = Sampler(task, cfg.num_envs)
+    sampler = make_sampler(task, cfg.num_envs, cfg.backend)
     with ProgressDisplay(title, cfg.iterations, state.iteration) as display:
 
         def log(st: TrainState, row: dict[str, float]) -> None:

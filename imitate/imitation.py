@@ -23,7 +23,7 @@ from imitate.costs import CostLearner, GAILCost, LinearCost
 from imitate.demos import Demos, data_dir, file_sha256, load_demos
 from imitate.expert import evaluation, run_trpo, save_policy
 from imitate.nets import ValueNet, make_policy
-from imitate.rollout import Sampler, evaluate
+from imitate.rollout import evaluate, make_sampler
 from imitate.runs import (
     CSVLog,
     ImitateError,
@@ -58,12 +58,14 @@ def imitation_config(
     batch_size: int | None = None,
     causal_entropy: float = 0.0,
     overrides: list[str] | None = None,
+    backend: str = "gymnasium",
 ) -> TRPOConfig:
     """The Table 2 budget and the imitation TRPO settings (100-100 tanh, SPEC.md sections 2-3)."""
     cfg = TRPOConfig(
         iterations=task.imitation_iters if iterations is None else iterations,
         batch_size=task.steps_per_iter if batch_size is None else batch_size,
         causal_entropy=causal_entropy,
+        backend=backend,
     )
     return apply_overrides(cfg, overrides or [])
 
@@ -89,6 +91,7 @@ def run(
     overrides: list[str] | None = None,
     force: bool = False,
     root: str = "runs",
+    backend: str = "gymnasium",
 ) -> dict[str, Any]:
     """Run (resume, or skip if done) one imitation run; returns its ``eval.json`` record.
 
@@ -124,8 +127,9 @@ def run(
     torch.manual_seed(seed)
     if algo == "bc":
         bc = BCConfig(steps=iterations or task.bc_steps, eval_every=task.bc_eval_every)
-        return _run_bc(out, task, demos, seed, {**config, "bc": to_dict(bc)}, bc, force)
-    cfg = imitation_config(task, iterations, batch_size, causal_entropy, overrides)
+        config = {**config, "bc": to_dict(bc), "backend": backend}
+        return _run_bc(out, task, demos, seed, config, bc, force)
+    cfg = imitation_config(task, iterations, batch_size, causal_entropy, overrides, backend)
     policy = make_policy(task.obs_dim, task.act_dim, task.discrete, cfg.hidden)
     policy.obsnorm.update(demos.obs)  # --obsnorm_mode expertdata (SPEC.md section 2)
     cost = make_cost(algo, task, demos, seed)
@@ -154,7 +158,8 @@ def _run_bc_locked(out: Path, task: Task, demos: Demos, seed: int, config: dict[
     best = train_bc(policy, demos.obs, demos.acts, cfg, np.random.default_rng([seed, 0xBC]),
                     progress.append)  # fmt: skip
     save_policy(out / "policy.pt", best, task)
-    ev = evaluate(Sampler(task), best.actor(deterministic=True), task.eval_trajs, seed)
+    sampler = make_sampler(task, backend=config["backend"])
+    ev = evaluate(sampler, best.actor(deterministic=True), task.eval_trajs, seed)
     write_json(out / "wall.json", {"train_s": time.perf_counter() - t0, "env_steps": 0})
     record = evaluation(ev.returns, ev.lengths, deterministic=True, seed=seed, env_steps=0)
     write_json(out / "eval.json", record)

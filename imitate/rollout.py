@@ -175,6 +175,117 @@ class Sampler:
         )
 
 
+class EnvPoolSampler(Sampler):
+    """The same contract as ``Sampler`` on EnvPool's C++ vectorised envs (optional extra).
+
+    All envs step together in one call.  EnvPool resets a finished env on the step after its
+    last one (returning the new episode's first observation, reward 0, the action ignored); that
+    step is never recorded, so two episodes are never spliced into one trajectory.  The pool is
+    built per call with a seed from ``(seed, call)``, so a batch stays a function of that pair.
+    """
+
+    def __init__(self, task: Task, num_envs: int = 16):
+        """Check that EnvPool is installed and has the task."""
+        try:
+            import envpool
+        except ImportError:
+            raise ValueError("the envpool backend needs `pip install 'imitate[envpool]'`") from None
+        if task.env_id not in envpool.list_all_envs():
+            raise ValueError(f"EnvPool has no {task.env_id}")
+        self.task, self.num_envs, self.calls = task, num_envs, 0
+        self._make = envpool.make_gymnasium
+        space = self._pool(1, 0).action_space
+        self.bounds = None if task.discrete else (space.low.astype(np.float64),
+                                                  space.high.astype(np.float64))  # fmt: skip
+
+    def _pool(self, n: int, seed: int):  # noqa: ANN202 - envpool's own type
+        import warnings
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return self._make(self.task.env_id, num_envs=n, batch_size=n, seed=seed,
+                              max_episode_steps=self.task.horizon)  # fmt: skip
+
+    def sample(
+        self,
+        actor: Actor,
+        seed: int | tuple[int, ...],
+        min_steps: int | None = None,
+        episodes: int | None = None,
+    ) -> Batch:
+        """Complete trajectories: until at least ``min_steps`` pairs, or exactly ``episodes``."""
+        if (min_steps is None) == (episodes is None):
+            raise ValueError("give exactly one of min_steps and episodes")
+        task, horizon = self.task, self.task.horizon
+        seq = np.random.SeedSequence(list(np.atleast_1d(seed)))
+        rng = np.random.default_rng(seq)
+        n = self.num_envs if episodes is None else min(self.num_envs, episodes)
+        pool = self._pool(n, int(seq.spawn(1)[0].generate_state(1)[0] % 2**31))
+        obs, _ = pool.reset()
+        act_shape = () if task.discrete else (task.act_dim,)
+        obs_buf = np.zeros((n, horizon, task.obs_dim), np.float32)
+        act_buf = np.zeros((n, horizon, *act_shape), np.int64 if task.discrete else np.float64)
+        rew_buf = np.zeros((n, horizon))
+        t = np.zeros(n, np.int64)
+        active = np.zeros(n, bool)
+        resetting = np.zeros(n, bool)  # the next step of this env is EnvPool's reset step
+        pieces, out = [], []
+        started = steps = done_sum = done_count = 0
+
+        def want_more() -> bool:
+            if min_steps is None:
+                return started < episodes
+            mean_len = done_sum / done_count if done_count else horizon
+            return steps + np.maximum(mean_len - t[active], 1.0).sum() < min_steps
+
+        for i in range(n):
+            if want_more():
+                active[i], started = True, started + 1
+        dummy = np.zeros((n, *act_shape), act_buf.dtype)
+        while active.any():
+            acts = dummy.copy()
+            idx = np.flatnonzero(active & ~resetting)
+            if len(idx):
+                acts[idx] = actor(obs[idx], rng)
+            obs_buf[idx, t[idx]] = obs[idx]
+            act_buf[idx, t[idx]] = acts[idx]
+            nxt, rew, term, trunc, _ = pool.step(acts)
+            t[resetting] = 0  # EnvPool's reset step: a fresh episode begins at nxt[i]
+            resetting[:] = False
+            rew_buf[idx, t[idx]] = rew[idx]
+            t[idx] += 1
+            steps += len(idx)
+            for i in idx[(term[idx] | trunc[idx]) | (t[idx] >= horizon)]:
+                k = t[i]
+                pieces.append((obs_buf[i, :k].copy(), act_buf[i, :k].copy(), rew_buf[i, :k].copy()))
+                out.append((k, bool(term[i]), nxt[i].astype(np.float32)))
+                done_sum, done_count = done_sum + k, done_count + 1
+                resetting[i] = True
+                active[i] = want_more()
+                started += int(active[i])
+            obs = nxt
+        self.calls += 1
+        lengths = np.array([o[0] for o in out], np.int64)
+        return Batch(
+            obs=np.concatenate([p[0] for p in pieces]),
+            acts=np.concatenate([p[1] for p in pieces]),
+            rewards=np.concatenate([p[2] for p in pieces]),
+            time=np.concatenate([np.arange(k) for k in lengths]).astype(np.int64),
+            lengths=lengths,
+            terminated=np.array([o[1] for o in out], bool),
+            final_obs=np.stack([o[2] for o in out]),
+        )
+
+
+def make_sampler(task: Task, num_envs: int = 16, backend: str = "gymnasium") -> Sampler:
+    """The sampler of ``backend``: ``gymnasium`` (default) or ``envpool``."""
+    if backend == "gymnasium":
+        return Sampler(task, num_envs)
+    if backend == "envpool":
+        return EnvPoolSampler(task, num_envs)
+    raise ValueError(f"unknown backend {backend!r}; choose gymnasium or envpool")
+
+
 def evaluate(sampler: Sampler, actor: Actor, episodes: int, seed: int) -> Batch:
     """Exactly ``episodes`` complete rollouts of ``actor`` (deterministic or not: the caller's)."""
     return sampler.sample(actor, seed=(seed, 0xE7A1), episodes=episodes)

@@ -49,6 +49,7 @@ class Job:
     """TRPO iterations (BC: minibatch steps); None: the task's default."""
     batch_size: int | None = None
     root: str = "runs"
+    backend: str = "gymnasium"
 
     @property
     def label(self) -> str:
@@ -96,7 +97,13 @@ def resolve_tasks(spec: str) -> list[str]:
     return names
 
 
-def grid(tasks: list[str], algos: list[str], preset: str, seeds: int | None = None) -> list[Job]:
+def grid(
+    tasks: list[str],
+    algos: list[str],
+    preset: str,
+    seeds: int | None = None,
+    backend: str = "gymnasium",
+) -> list[Job]:
     """The runs of ``preset`` for ``tasks`` and ``algos`` (experts not included).
 
     ``paper``: Table 2 budgets, the appendix's dataset sizes and runs per configuration
@@ -127,7 +134,7 @@ def grid(tasks: list[str], algos: list[str], preset: str, seeds: int | None = No
             for k in sizes:
                 for s in range(n_seeds):
                     iters, batch = _preset_budget(t, algo, preset)
-                    jobs.append(Job("run", name, algo, k, s, lam, iters, batch, root))
+                    jobs.append(Job("run", name, algo, k, s, lam, iters, batch, root, backend))
     return jobs
 
 
@@ -141,13 +148,11 @@ def _preset_budget(t: Task, algo: str, preset: str) -> tuple[int | None, int | N
     return math.ceil(t.imitation_iters / QUICK_FRACTION), None
 
 
-def expert_job(task: str, preset: str) -> Job:
+def expert_job(task: str, preset: str, backend: str = "gymnasium") -> Job:
     """The expert a task needs (paper budget, except ``smoke``: 3 iterations of 500 pairs)."""
-    return (
-        Job("expert", task, iterations=3, batch_size=500)
-        if preset == "smoke"
-        else Job("expert", task)
-    )
+    if preset == "smoke":
+        return Job("expert", task, iterations=3, batch_size=500, backend=backend)
+    return Job("expert", task, backend=backend)
 
 
 def status(job: Job, results: Path) -> str:
@@ -192,7 +197,7 @@ def execute(job: Job, results: Path, force: bool = False) -> dict[str, Any]:
             from imitate.expert import train_expert
 
             record = train_expert(get_task(job.task), results, job.seed, job.iterations,
-                                  job.batch_size)  # fmt: skip
+                                  job.batch_size, backend=job.backend)  # fmt: skip
         else:
             from imitate.imitation import run
 
@@ -201,7 +206,7 @@ def execute(job: Job, results: Path, force: bool = False) -> dict[str, Any]:
             )  # a run of another budget in this place: this sweep's budget replaces it
             record = run(get_task(job.task), job.algo, job.trajectories, job.seed, results,
                          job.iterations, job.batch_size, job.causal_entropy, None,
-                         force or stale, job.root)  # fmt: skip
+                         force or stale, job.root, job.backend)  # fmt: skip
         (out / "failed.json").unlink(missing_ok=True)
         st = "skipped" if record.get("reused") else "done"  # finished meanwhile elsewhere
         return {"job": job, "status": st, "mean": record["mean"], "std": record["std"],
@@ -216,12 +221,12 @@ def execute(job: Job, results: Path, force: bool = False) -> dict[str, Any]:
                 "wall_s": time.perf_counter() - t0}  # fmt: skip
 
 
-def ensure_dataset(task: str, results: Path) -> None:
+def ensure_dataset(task: str, results: Path, backend: str = "gymnasium") -> None:
     """Sample the task's dataset if missing (from its expert)."""
     from imitate.demos import data_dir, sample_data
 
     if not (data_dir(results, task) / "demos.npz").exists():
-        sample_data(get_task(task), results)
+        sample_data(get_task(task), results, backend=backend)
 
 
 Executor = Callable[[list[Job], Path, bool, Callable[[dict[str, Any]], None]], None]
@@ -259,9 +264,10 @@ def sweep(
     seeds: int | None = None,
     force: bool = False,
     report: Callable[[str], None] = print,
+    backend: str = "gymnasium",
 ) -> dict[str, int]:
     """Run the whole pipeline for the grid; returns counts of done / failed / locked jobs."""
-    runs = grid(tasks, algos, preset, seeds)
+    runs = grid(tasks, algos, preset, seeds, backend)
     counts = {"done": 0, "failed": 0, "locked": 0, "skipped": 0}
     t0 = time.monotonic()
     steps_done = [0]
@@ -282,7 +288,7 @@ def sweep(
         report(f"[{sum(counts.values())}/{total}] {job.label}: {msg} ({res['wall_s']:.0f}s, "
                f"{rate:,.0f} env steps/s overall)")  # fmt: skip
 
-    experts = [expert_job(t, preset) for t in tasks]
+    experts = [expert_job(t, preset, backend) for t in tasks]
     todo_experts = [j for j in experts if status(j, results) != "done"]
     todo_runs = [j for j in runs if force or status(j, results) != "done"]
     counts["skipped"] = len(runs) - len(todo_runs)
@@ -295,7 +301,7 @@ def sweep(
     for t in tasks:
         if status(expert_job(t, preset), results) == "done":
             try:
-                ensure_dataset(t, results)
+                ensure_dataset(t, results, backend)
                 ready.add(t)
             except ImitateError as e:
                 report(f"dataset {t}: FAILED: {e}")
@@ -305,11 +311,17 @@ def sweep(
     return counts
 
 
-def dry_run(tasks: list[str], algos: list[str], preset: str, results: Path,
-            seeds: int | None = None) -> list[dict[str, Any]]:  # fmt: skip
+def dry_run(
+    tasks: list[str],
+    algos: list[str],
+    preset: str,
+    results: Path,
+    seeds: int | None = None,
+    backend: str = "gymnasium",
+) -> list[dict[str, Any]]:
     """Per task and algorithm: done / pending / failed counts and env steps still to do."""
     rows: dict[tuple[str, str], dict[str, Any]] = {}
-    for job in grid(tasks, algos, preset, seeds):
+    for job in grid(tasks, algos, preset, seeds, backend):
         algo = job.algo if not job.causal_entropy else f"{job.algo} l={job.causal_entropy:g}"
         row = rows.setdefault(
             (job.task, algo),
@@ -334,13 +346,19 @@ def dry_run(tasks: list[str], algos: list[str], preset: str, results: Path,
     return list(rows.values())
 
 
-def summary(tasks: list[str], algos: list[str], preset: str, results: Path,
-            seeds: int | None = None) -> list[dict[str, Any]]:  # fmt: skip
+def summary(
+    tasks: list[str],
+    algos: list[str],
+    preset: str,
+    results: Path,
+    seeds: int | None = None,
+    backend: str = "gymnasium",
+) -> list[dict[str, Any]]:
     """Mean over runs of per-run mean return, and the population std across runs, per cell."""
     import numpy as np
 
     cells: dict[tuple, list[float]] = {}
-    for job in grid(tasks, algos, preset, seeds):
+    for job in grid(tasks, algos, preset, seeds, backend):
         key = (job.task, job.trajectories, job.algo, job.causal_entropy)
         cells.setdefault(key, [])
         if status(job, results) == "done":
