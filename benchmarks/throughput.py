@@ -1,36 +1,56 @@
-"""Throughput: imitate's sampling and end-to-end TRPO rate beside Gymnasium's env-only rate.
+"""Throughput: imitate beside the simulator's own speed and beside SB3-contrib's TRPO.
 
-Usage: ``python benchmarks/throughput.py [--quick] [--tasks cartpole,hopper] [--repeats 3]``.
-Everything is measured in this one process, one after the other, on this machine; medians of
-``--repeats`` runs are printed.  Not a test: it prints figures.
+Usage::
+
+    python benchmarks/throughput.py [--quick] [--tasks cartpole,acrobot,mountaincar,hopper]
+                                    [--repeats 3] [--out results/benchmarks/throughput.md]
+
+Everything is measured in this one process, one after the other, on this machine, with one torch
+thread; each figure is the median of ``--repeats`` runs.  Measured: each backend's env-only step
+rate (random actions); imitate's sampling rate; imitate's end-to-end rate (sampling + TRPO
+update + value fit, and + discriminator for GAIL) at the paper's batch sizes (Table 2) with the
+paper's 100-100 nets; and SB3-contrib's TRPO (default ``MlpPolicy``) end to end with 1 and 8 envs
+(an optional benchmark dependency: ``pip install sb3-contrib``).  Not a test: it prints figures.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
+import platform
 import statistics
 import time
 import warnings
+from collections.abc import Callable
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 import torch
 
-from imitate.costs import EnvReward
-from imitate.expert import expert_config
+from imitate.costs import EnvReward, GAILCost
+from imitate.imitation import imitation_config
 from imitate.nets import ValueNet, make_policy
-from imitate.rollout import Sampler
-from imitate.runs import git_revision, package_versions
-from imitate.tasks import TASKS
+from imitate.rollout import make_sampler
+from imitate.runs import atomic_write_bytes, git_revision, package_versions
+from imitate.tasks import TASKS, Task
 from imitate.trpo import TrainState, train
 
 
-def env_only_rate(env_id: str, horizon: int, steps: int) -> float:
-    """Plain ``gym.make`` env, random actions, reset on done: steps per second."""
+def have(module: str) -> bool:
+    try:
+        __import__(module)
+    except ImportError:
+        return False
+    return True
+
+
+def gym_env_only(task: Task, steps: int) -> float:
+    """``gym.make`` env (default wrappers), random actions, reset on done: steps per second."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        env = gym.make(env_id, max_episode_steps=horizon)
+        env = gym.make(task.env_id, max_episode_steps=task.horizon)
     env.reset(seed=0)
     env.action_space.seed(0)
     t0 = time.perf_counter()
@@ -41,59 +61,150 @@ def env_only_rate(env_id: str, horizon: int, steps: int) -> float:
     return steps / (time.perf_counter() - t0)
 
 
-def sampling_rate(task_name: str, steps: int, num_envs: int) -> float:
+def envpool_env_only(task: Task, steps: int, num_envs: int = 16) -> float:
+    """EnvPool, ``num_envs`` envs on one thread, random actions: steps per second."""
+    import envpool
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        pool = envpool.make_gymnasium(
+            task.env_id,
+            num_envs=num_envs,
+            batch_size=num_envs,
+            num_threads=1,
+            seed=0,
+            max_episode_steps=task.horizon,
+        )
+    pool.reset()
+    rng = np.random.default_rng(0)
+    space = pool.action_space
+    t0 = time.perf_counter()
+    for _ in range(steps // num_envs):
+        if task.discrete:
+            a = rng.integers(0, task.act_dim, num_envs)
+        else:
+            a = rng.uniform(space.low, space.high, (num_envs, task.act_dim))
+        pool.step(a)
+    return (steps // num_envs) * num_envs / (time.perf_counter() - t0)
+
+
+def sampling(task: Task, backend: str, steps: int) -> float:
     """imitate's sampler with a fresh 100-100 policy: steps per second."""
-    task = TASKS[task_name]
-    sampler = Sampler(task, num_envs)
+    sampler = make_sampler(task, 16, backend)
     policy = make_policy(task.obs_dim, task.act_dim, task.discrete)
     t0 = time.perf_counter()
     batch = sampler.sample(policy.actor(), seed=0, min_steps=steps)
     return batch.num_steps / (time.perf_counter() - t0)
 
 
-def end_to_end_rate(task_name: str, batch_size: int, iterations: int) -> float:
-    """Whole TRPO iterations (sampling + policy step + value fit): env steps per second."""
-    task = TASKS[task_name]
-    cfg = expert_config(task, iterations=iterations, batch_size=batch_size)
-    cfg = dataclasses.replace(cfg, hidden=(100, 100))  # the imitation policies' size
+def end_to_end(task: Task, backend: str, batch: int, iterations: int, gail: bool) -> float:
+    """Whole iterations of the paper's TRPO (+ GAIL's discriminator): env steps per second."""
+    cfg = dataclasses.replace(imitation_config(task, iterations, batch), backend=backend)
     policy = make_policy(task.obs_dim, task.act_dim, task.discrete, cfg.hidden)
-    state = TrainState(policy, ValueNet(task.obs_dim, cfg.hidden), EnvReward())
-    policy.obsnorm.update(np.zeros((1, task.obs_dim)))  # skip the obs-norm init batch
+    sampler = make_sampler(task, cfg.num_envs, backend)
+    warm = sampler.sample(sampler.random_actor(), seed=9, min_steps=min(batch, 5000))
+    policy.obsnorm.update(warm.obs)  # as from expert data: no obs-norm init batch
+    cost = (GAILCost(warm.obs, warm.acts, task.obs_dim, task.act_dim, task.discrete,
+                     task.cuts_off_on_success) if gail else EnvReward())  # fmt: skip
+    state = TrainState(policy, ValueNet(task.obs_dim, cfg.hidden), cost)
     t0 = time.perf_counter()
-    train(state, Sampler(task, cfg.num_envs), cfg, 0, lambda s, r: None)
+    train(state, sampler, cfg, 0, lambda s, r: None)
     return state.env_steps / (time.perf_counter() - t0)
 
 
-def median_of(repeats: int, fn, *args) -> float:
+def sb3_trpo(task: Task, n_envs: int, rollouts: int) -> float:
+    """SB3-contrib TRPO, default ``MlpPolicy`` and settings, ``n_envs`` DummyVecEnv envs."""
+    from sb3_contrib import TRPO
+    from stable_baselines3.common.env_util import make_vec_env
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        env = make_vec_env(task.env_id, n_envs=n_envs, seed=0,
+                           env_kwargs={"max_episode_steps": task.horizon})  # fmt: skip
+        model = TRPO("MlpPolicy", env, seed=0, device="cpu", verbose=0)
+        steps = model.n_steps * n_envs * rollouts
+        t0 = time.perf_counter()
+        model.learn(total_timesteps=steps)
+    return steps / (time.perf_counter() - t0)
+
+
+def median_of(repeats: int, fn: Callable[..., float], *args: object) -> float:
     return statistics.median(fn(*args) for _ in range(repeats))
 
 
+def machine() -> str:
+    cpu = platform.processor() or "unknown cpu"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return f"{cpu}, {os.cpu_count()} cores, {platform.platform()}"
+
+
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--quick", action="store_true", help="short runs")
-    parser.add_argument("--tasks", default="cartpole,hopper")
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="1/5 batches, 1 repeat")
+    parser.add_argument("--tasks", default="cartpole,acrobot,mountaincar,hopper")
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--out", type=Path, default=Path("results/benchmarks/throughput.md"))
     args = parser.parse_args()
     torch.set_num_threads(1)
-    print(f"git {git_revision()}  {package_versions()}")
-    header = f"{'task':12} {'gym env-only':>14} {'imitate sampling':>17} {'ratio':>6} "
-    header += f"{'imitate end-to-end':>19} {'ratio':>6}"
-    print(header)
+    reps = 1 if args.quick else args.repeats
+    backends = ["gymnasium"] + (["envpool"] if have("envpool") else [])
+    cols = ["task", "backend", "env-only", "sampling", "sampling/env-only", "TRPO e2e",
+            "GAIL e2e", "SB3 TRPO 1 env", "SB3 TRPO 8 envs", "TRPO e2e / best SB3"]  # fmt: skip
+    rows = []
     for name in args.tasks.split(","):
         task = TASKS[name]
-        big = task.steps_per_iter if not args.quick else task.steps_per_iter // 5
-        env_steps = 20000 if task.is_mujoco else 100000
-        if args.quick:
-            env_steps //= 5
-        reps = args.repeats
-        env_rate = median_of(reps, env_only_rate, task.env_id, task.horizon, env_steps)
-        samp = median_of(reps, sampling_rate, name, big, 16)
-        e2e = median_of(reps, end_to_end_rate, name, big, 2 if args.quick else 3)
-        print(
-            f"{name:12} {env_rate:14,.0f} {samp:17,.0f} {samp / env_rate:6.2f} "
-            f"{e2e:19,.0f} {e2e / env_rate:6.2f}"
-        )
-    print("steps/s; sampling and end-to-end use the paper's batch sizes (Table 2), 100-100 nets")
+        batch = task.steps_per_iter // (5 if args.quick else 1)
+        env_steps = (20000 if task.is_mujoco else 100000) // (5 if args.quick else 1)
+        # Classic control: 10 iterations, so the policy gets past the short random episodes.
+        iters = 2 if args.quick else (3 if task.is_mujoco else 10)
+        sb3 = {}
+        if have("sb3_contrib"):
+            rollouts = 1 if args.quick else 2
+            sb3 = {n: median_of(reps, sb3_trpo, task, n, rollouts) for n in (1, 8)}
+        for backend in backends:
+            env_only = (median_of(reps, gym_env_only, task, env_steps) if backend == "gymnasium"
+                        else median_of(reps, envpool_env_only, task, env_steps))  # fmt: skip
+            samp = median_of(reps, sampling, task, backend, batch)
+            trpo = median_of(reps, end_to_end, task, backend, batch, iters, False)
+            gail = median_of(reps, end_to_end, task, backend, batch, iters, True)
+            nan = float("nan")
+            best = max(sb3.values()) if sb3 else nan
+            rows.append([name, backend, env_only, samp, samp / env_only, trpo, gail,
+                         sb3.get(1, nan), sb3.get(8, nan), trpo / best])  # fmt: skip
+            print(" | ".join(_fmt(v) for v in rows[-1]), flush=True)
+    lines = [
+        "# Throughput (env steps per second, one core)",
+        "",
+        f"Command: `python benchmarks/throughput.py{' --quick' if args.quick else ''} "
+        f"--tasks {args.tasks} --repeats {reps}`; medians of {reps} run(s).",
+        f"Machine: {machine()}.",
+        f"Versions: {package_versions()}; git revision {git_revision()}.",
+        "Batches: the paper's pairs per iteration (Table 2)"
+        + (" divided by 5 (--quick)" if args.quick else "")
+        + "; 100-100 tanh policy and value nets; 16 envs per policy forward. SB3-contrib: "
+        "default TRPO and MlpPolicy, n_steps 2048 per env, on the same env id and cap.",
+        "",
+        "| " + " | ".join(cols) + " |",
+        "|" + "---|" * len(cols),
+        *["| " + " | ".join(_fmt(v) for v in r) + " |" for r in rows],
+        "",
+    ]
+    atomic_write_bytes(args.out, "\n".join(lines).encode())
+    print(f"written to {args.out}")
+
+
+def _fmt(v: object) -> str:
+    if isinstance(v, float):
+        if np.isnan(v):
+            return "-"
+        return f"{v:.2f}" if v < 100 else f"{v:,.0f}"
+    return str(v)
 
 
 if __name__ == "__main__":

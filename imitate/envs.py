@@ -28,9 +28,27 @@ def make_env(task: Task) -> gym.Env:
     return env
 
 
+class _IntDiscrete(gym.spaces.Discrete):
+    """``Discrete`` whose ``contains`` answers a plain int in one comparison.
+
+    Classic-control envs assert ``action_space.contains(action)`` on every step, and Gymnasium's
+    check (numpy scalar conversions) costs about as much as the CartPole step itself.
+    """
+
+    def contains(self, x: object) -> bool:
+        """Same answer as ``Discrete.contains``, fast for ``int``."""
+        if type(x) is int:
+            return self.start <= x < self.start + self.n
+        return super().contains(x)
+
+
 def make_raw_env(task: Task) -> gym.Env:
     """The unwrapped env: the caller enforces ``task.horizon``."""
-    return make_env(task).unwrapped
+    env = make_env(task).unwrapped
+    space = env.action_space
+    if isinstance(space, gym.spaces.Discrete):
+        env.action_space = _IntDiscrete(int(space.n), start=int(space.start))
+    return env
 
 
 def check_spaces(task: Task, env: gym.Env) -> None:
