@@ -294,6 +294,11 @@ def run_all_cmd(
         std = "" if r["std"] is None else f"{r['std']:.2f}"
         typer.echo(f"{r['task']:12} {r['trajectories']:4} {algo:12} {r['runs']:4} {mean:>10} "
                    f"{std:>8}")  # fmt: skip
+    from imitate.report import write_report
+
+    suffix = "" if preset == "paper" else f"-{preset}"
+    info = write_report(results, results / f"report{suffix}", f"runs{suffix}")
+    typer.echo(f"report of {info['runs']} runs -> {info['out']}/README.md")
     typer.echo(f"sweep finished in {time.monotonic() - t0:.0f}s: {counts['done']} ran, "
                f"{counts['skipped']} already done, {counts['failed']} failed, "
                f"{counts['locked']} left to another sweep")  # fmt: skip
