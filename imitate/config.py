@@ -7,6 +7,7 @@ config from the task registry and record it, whole, in each run's ``config.json`
 from __future__ import annotations
 
 import dataclasses
+import json
 from dataclasses import dataclass
 from typing import Any
 
@@ -74,6 +75,15 @@ class TRPOConfig:
     def env_steps(self) -> int:
         """Nominal env-step budget (the sampler overshoots slightly to finish trajectories)."""
         return self.iterations * self.batch_size
+
+
+def with_trpo_defaults(trpo: dict[str, Any]) -> dict[str, Any]:
+    """A stored TRPO config with fields added since it was written set to their defaults.
+
+    Lets results of an older revision count as the same experiment when the only difference is
+    a field that did not exist then (so it could only have had its default behaviour).
+    """
+    return {**json.loads(json.dumps(to_dict(TRPOConfig()))), **trpo}
 
 
 def to_dict(cfg: Any) -> dict[str, Any]:

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from imitate.config import TRPOConfig, apply_overrides, to_dict
+from imitate.config import TRPOConfig, apply_overrides, to_dict, with_trpo_defaults
 from imitate.costs import EnvReward
 from imitate.display import ProgressDisplay
 from imitate.nets import Policy, ValueNet, make_policy, policy_spec
@@ -255,8 +255,8 @@ def _resume(
     """Restore ``st`` from a checkpoint made with the same config (a larger budget is allowed)."""
     blob = _load_torch(path)
     try:
-        old = dict(blob["trpo"])
-        same = {**old, "iterations": cfg.iterations} == to_dict(cfg)
+        old = with_trpo_defaults(dict(blob["trpo"]))
+        same = {**old, "iterations": cfg.iterations} == with_trpo_defaults(to_dict(cfg))
         if not same or blob["seed"] != seed or blob["iteration"] > cfg.iterations:
             raise ImitateError(
                 f"checkpoint {path} was made with another config or seed; rerun with --force "

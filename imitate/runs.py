@@ -211,5 +211,20 @@ def is_done(out: Path, config: dict[str, Any]) -> bool:
         json.loads((out / "eval.json").read_text())
     except (json.JSONDecodeError, UnicodeDecodeError):
         return False
-    strip = lambda c: {k: v for k, v in c.items() if k not in PROVENANCE_KEYS}  # noqa: E731
-    return strip(old) == strip(json.loads(json.dumps(config, default=_json_default)))
+    return comparable(old) == comparable(json.loads(json.dumps(config, default=_json_default)))
+
+
+def comparable(config: dict[str, Any]) -> dict[str, Any]:
+    """The part of a run's config that defines the experiment.
+
+    Drops provenance and the informational copy of the task's registry entry, and fills fields
+    added in later revisions with their defaults, so older finished runs still count.
+    """
+    from imitate.config import with_trpo_defaults
+
+    out = {k: v for k, v in config.items() if k not in (*PROVENANCE_KEYS, "task_spec")}
+    if "trpo" in out:
+        out["trpo"] = with_trpo_defaults(out["trpo"])
+    if "bc" in out:
+        out.setdefault("backend", "gymnasium")
+    return out

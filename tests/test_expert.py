@@ -99,3 +99,16 @@ def test_finished_expert_is_skipped(tmp_path):
     again = train_expert(TASKS["cartpole"], tmp_path, seed=0, iterations=2)
     assert again.pop("reused") is True and again == first
     assert Path(tmp_path / "experts/cartpole/policy.pt").stat().st_mtime_ns == mtime
+
+
+def test_runs_of_older_revisions_still_count_as_done(tmp_path):
+    # A finished run written before a config field existed (here: `backend`) is the same
+    # experiment when the field's default is what ran; so is one whose registry copy differs.
+    train_expert(TASKS["cartpole"], tmp_path, seed=0, iterations=2)
+    path = tmp_path / "experts/cartpole/config.json"
+    config = json.loads(path.read_text())
+    del config["trpo"]["backend"]
+    config["task_spec"].pop("paper_pairs")
+    path.write_text(json.dumps(config))
+    assert train_expert(TASKS["cartpole"], tmp_path, seed=0, iterations=2).get("reused")
+    assert not train_expert(TASKS["cartpole"], tmp_path, seed=0, iterations=3).get("reused")

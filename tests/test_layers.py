@@ -8,7 +8,7 @@ PKG = Path(__file__).resolve().parent.parent / "imitate"
 ALLOWED = {
     "tasks": set(),
     "config": set(),
-    "runs": set(),
+    "runs": {"config"},
     "envs": {"tasks"},
     "nets": {"config"},
     "rollout": {"envs", "nets", "tasks"},
