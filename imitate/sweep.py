@@ -285,13 +285,14 @@ def sweep(
         else:
             msg = "running in another sweep"
         rate = steps_done[0] / max(time.monotonic() - t0, 1e-9)
-        report(f"[{sum(counts.values())}/{total}] {job.label}: {msg} ({res['wall_s']:.0f}s, "
+        finished = sum(counts.values()) - skipped_before
+        report(f"[{finished}/{total}] {job.label}: {msg} ({res['wall_s']:.0f}s, "
                f"{rate:,.0f} env steps/s overall)")  # fmt: skip
 
     experts = [expert_job(t, preset, backend) for t in tasks]
     todo_experts = [j for j in experts if status(j, results) != "done"]
     todo_runs = [j for j in runs if force or status(j, results) != "done"]
-    counts["skipped"] = len(runs) - len(todo_runs)
+    counts["skipped"] = skipped_before = len(runs) - len(todo_runs)
     total = len(todo_experts) + len(todo_runs)
     report(f"{len(runs)} runs in the grid: {counts['skipped']} done, {len(todo_runs)} to run; "
            f"{len(todo_experts)} experts to train")  # fmt: skip
