@@ -68,20 +68,9 @@ def tasks_cmd() -> None:
     from rich.table import Table
 
     table = Table(title="imitate tasks (values from SPEC.md and the paper's App. B)")
-    for col in (
-        "task",
-        "env (paper)",
-        "cap",
-        "obs",
-        "act",
-        "sub",
-        "sizes",
-        "runs",
-        "Table 2 iters x pairs",
-        "expert budget",
-        "notes",
-    ):
-        table.add_column(col, overflow="fold")
+    for col in ("task", "env (paper's)", "cap", "obs", "act", "sub", "sizes", "runs",
+                "Table 2 iters x pairs", "expert budget"):  # fmt: skip
+        table.add_column(col)
     for t in TASKS.values():
         table.add_row(
             t.name,
@@ -94,9 +83,13 @@ def tasks_cmd() -> None:
             str(t.seeds),
             f"{t.imitation_iters} ({t.paper_iters}) x {t.steps_per_iter}",
             f"{t.expert_iters} x {t.expert_batch}",
-            "; ".join(t.notes) or "-",
         )
-    Console(width=max(160, Console().width)).print(table)
+    console = Console(width=max(130, Console().width))
+    console.print(table)
+    console.print("Deviations from the paper:")
+    for t in TASKS.values():
+        for note in t.notes:
+            console.print(f"  {t.name}: {note}")
 
 
 @app.command("train-expert")
