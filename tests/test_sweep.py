@@ -45,9 +45,9 @@ def test_bad_grid_options():
         sweep.grid(["cartpole"], ["gail"], "paper", seeds=0)
 
 
-def _evals(results: Path) -> dict[str, list[float]]:
-    return {str(p.relative_to(results)): json.loads(p.read_text())["returns"]
-            for p in sorted(results.rglob("eval.json"))}  # fmt: skip
+def _evals(results: Path) -> dict[str, str]:
+    """Every eval.json, whole (they hold no wall times, so equal runs give equal files)."""
+    return {str(p.relative_to(results)): p.read_text() for p in sorted(results.rglob("eval.json"))}
 
 
 def _setup(tmp: Path, cartpole_results: Path) -> Path:
