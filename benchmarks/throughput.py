@@ -90,7 +90,7 @@ def envpool_env_only(task: Task, steps: int, num_envs: int = 16) -> float:
 
 def sampling(task: Task, backend: str, steps: int) -> float:
     """imitate's sampler with a fresh 100-100 policy: steps per second."""
-    sampler = make_sampler(task, 16, backend)
+    sampler = make_sampler(task, None, backend)  # the backend's default number of envs
     policy = make_policy(task.obs_dim, task.act_dim, task.discrete)
     t0 = time.perf_counter()
     batch = sampler.sample(policy.actor(), seed=0, min_steps=steps)

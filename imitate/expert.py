@@ -23,7 +23,7 @@ from imitate.config import TRPOConfig, apply_overrides, to_dict, with_trpo_defau
 from imitate.costs import EnvReward
 from imitate.display import ProgressDisplay
 from imitate.nets import Policy, ValueNet, make_policy, policy_spec
-from imitate.rollout import evaluate, make_sampler
+from imitate.rollout import default_num_envs, evaluate, make_sampler
 from imitate.runs import (
     CSVLog,
     ImitateError,
@@ -58,6 +58,7 @@ def expert_config(
         cg_damping=task.expert_cg_damping,
         vf_cg_damping=task.expert_cg_damping,
         backend=backend,
+        num_envs=default_num_envs(task, backend),
     )
     return apply_overrides(cfg, overrides or [])
 

@@ -23,7 +23,7 @@ from imitate.costs import CostLearner, GAILCost, LinearCost
 from imitate.demos import Demos, data_dir, file_sha256, load_demos
 from imitate.expert import evaluation, run_trpo, save_policy
 from imitate.nets import ValueNet, make_policy
-from imitate.rollout import evaluate, make_sampler
+from imitate.rollout import default_num_envs, evaluate, make_sampler
 from imitate.runs import (
     CSVLog,
     ImitateError,
@@ -66,6 +66,7 @@ def imitation_config(
         batch_size=task.steps_per_iter if batch_size is None else batch_size,
         causal_entropy=causal_entropy,
         backend=backend,
+        num_envs=default_num_envs(task, backend),
     )
     return apply_overrides(cfg, overrides or [])
 
