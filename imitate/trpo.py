@@ -200,28 +200,27 @@ def trpo_step(
     obs = torch.as_tensor(batch.obs)
     acts = torch.as_tensor(batch.acts, dtype=torch.long if policy.discrete else torch.float32)
     adv = torch.as_tensor(advantages, dtype=torch.float32)
-    with torch.no_grad():
-        old = policy.dist_params(obs)
-        old_logp = policy.log_prob(old, acts)
     sub = torch.as_tensor(rng.integers(0, len(obs), max(1, round(cfg.fvp_subsample * len(obs)))))
-    obs_sub, old_sub = obs[sub], old[sub]
-    current = [old]  # distribution at the last evaluated parameters
+    at: dict[str, torch.Tensor] = {}  # "old": pi_old's rows, from the first (gradient) forward
 
     def evaluate() -> tuple[torch.Tensor, torch.Tensor]:
         new = policy.dist_params(obs)
-        current[0] = new.detach()
-        surrogate = (torch.exp(policy.log_prob(new, acts) - old_logp) * adv).mean()
-        return surrogate, policy.kl(old, new).mean()
+        if "old" not in at:  # the first call is at theta_old: its forward is pi_old's
+            at["old"] = new.detach()
+            at["old_logp"] = policy.log_prob(at["old"], acts)
+        at["current"] = new.detach()
+        surrogate = (torch.exp(policy.log_prob(new, acts) - at["old_logp"]) * adv).mean()
+        return surrogate, policy.kl(at["old"], new).mean()
 
     stats = trust_region_step(
         list(policy.parameters()),
         evaluate,
-        lambda: policy.kl(old_sub, policy.dist_params(obs_sub)).mean(),
+        lambda: policy.kl(at["old"][sub], policy.dist_params(obs[sub])).mean(),
         cfg.max_kl,
         cfg.cg_damping,
         cfg,
     )
-    final = current[0] if stats.step_frac > 0 else old
+    final = at["current"] if stats.step_frac > 0 else at["old"]
     return {
         "kl": stats.constraint,
         "entropy": policy.entropy(final).mean().item(),
@@ -244,23 +243,24 @@ def fit_value(
     obs_t = torch.as_tensor(obs)
     tf = torch.as_tensor(time_frac, dtype=torch.float32)
     y = value.target_norm(torch.as_tensor(targets, dtype=torch.float32).reshape(-1, 1)).squeeze(-1)
-    with torch.no_grad():
-        old = value(obs_t, tf)
     sub = torch.as_tensor(rng.integers(0, len(obs), max(1, round(cfg.fvp_subsample * len(obs)))))
-    mse_before = ((old - y) ** 2).mean().item()
+    at: dict[str, torch.Tensor] = {}  # "old": predictions before the step (first forward)
 
     def evaluate() -> tuple[torch.Tensor, torch.Tensor]:
         pred = value(obs_t, tf)
-        return -((pred - y) ** 2).mean(), ((pred - old) ** 2).mean()
+        if "old" not in at:
+            at["old"] = pred.detach()
+        return -((pred - y) ** 2).mean(), ((pred - at["old"]) ** 2).mean()
 
     stats = trust_region_step(
         list(value.net.parameters()),
         evaluate,
-        lambda: ((value(obs_t[sub], tf[sub]) - old[sub]) ** 2).mean(),
+        lambda: ((value(obs_t[sub], tf[sub]) - at["old"][sub]) ** 2).mean(),
         cfg.vf_max_kl,
         cfg.vf_cg_damping,
         cfg,
     )
+    mse_before = ((at["old"] - y) ** 2).mean().item()
     return {"vf_mse": mse_before, "vf_mse_after": mse_before - stats.improvement}
 
 
