@@ -166,62 +166,52 @@ def run_trpo(
     """
     ensure_writable(out)
     with run_lock(out):
-        return _run_trpo_locked(out, task, state, cfg, seed, config, title, force)
+        if force:
+            for name in RUN_FILES:
+                (out / name).unlink(missing_ok=True)
+        if is_done(out, config):
+            return {**read_json(out / "eval.json"), "reused": True}
+        eval_path, ckpt_path = out / "eval.json", out / "checkpoint.pt"
+        rows: list[dict[str, Any]] = []
+        timing: list[dict[str, Any]] = []
+        if ckpt_path.exists():
+            rows, timing = _resume(ckpt_path, state, cfg, seed)
+        eval_path.unlink(missing_ok=True)
+        write_json(out / "config.json", {**config, **provenance()})
+        progress, timing_log = (
+            CSVLog(out / "progress.csv", rows),
+            CSVLog(out / "timing.csv", timing),
+        )
+        sampler = make_sampler(task, cfg.num_envs, cfg.backend)
+        with ProgressDisplay(title, cfg.iterations, state.iteration) as display:
 
+            def log(st: TrainState, row: dict[str, float]) -> None:
+                prow = {k: v for k, v in row.items() if k not in TIMING_KEYS}
+                secs = row["sample_s"] + row["update_s"]
+                prev = rows[-1]["env_steps"] if rows else 0
+                trow = {"iter": row["iter"], **{k: row[k] for k in TIMING_KEYS},
+                        "steps_per_s": (prow["env_steps"] - prev) / max(secs, 1e-9)}  # fmt: skip
+                rows.append(prow)
+                timing.append(trow)
+                _save_checkpoint(ckpt_path, st, cfg, seed, rows, timing)
+                progress.append(prow)
+                timing_log.append(trow)
+                display.update(st.iteration, {
+                    "return": prow["return_mean"], "kl": prow["kl"], "entropy": prow["entropy"],
+                    "steps/s": trow["steps_per_s"]})  # fmt: skip
 
-def _run_trpo_locked(
-    out: Path,
-    task: Task,
-    state: TrainState,
-    cfg: TRPOConfig,
-    seed: int,
-    config: dict[str, Any],
-    title: str,
-    force: bool,
-) -> dict[str, Any]:
-    if force:
-        for name in RUN_FILES:
-            (out / name).unlink(missing_ok=True)
-    if is_done(out, config):
-        return {**read_json(out / "eval.json"), "reused": True}
-    eval_path, ckpt_path = out / "eval.json", out / "checkpoint.pt"
-    rows: list[dict[str, Any]] = []
-    timing: list[dict[str, Any]] = []
-    if ckpt_path.exists():
-        rows, timing = _resume(ckpt_path, state, cfg, seed)
-    eval_path.unlink(missing_ok=True)
-    write_json(out / "config.json", {**config, **provenance()})
-    progress, timing_log = CSVLog(out / "progress.csv", rows), CSVLog(out / "timing.csv", timing)
-    sampler = make_sampler(task, cfg.num_envs, cfg.backend)
-    with ProgressDisplay(title, cfg.iterations, state.iteration) as display:
-
-        def log(st: TrainState, row: dict[str, float]) -> None:
-            prow = {k: v for k, v in row.items() if k not in TIMING_KEYS}
-            secs = row["sample_s"] + row["update_s"]
-            prev = rows[-1]["env_steps"] if rows else 0
-            trow = {"iter": row["iter"], **{k: row[k] for k in TIMING_KEYS},
-                    "steps_per_s": (prow["env_steps"] - prev) / max(secs, 1e-9)}  # fmt: skip
-            rows.append(prow)
-            timing.append(trow)
-            _save_checkpoint(ckpt_path, st, cfg, seed, rows, timing)
-            progress.append(prow)
-            timing_log.append(trow)
-            display.update(st.iteration, {
-                "return": prow["return_mean"], "kl": prow["kl"], "entropy": prow["entropy"],
-                "steps/s": trow["steps_per_s"]})  # fmt: skip
-
-        train(state, sampler, cfg, seed, log)
-    save_policy(out / "policy.pt", state.policy, task)
-    t0 = time.perf_counter()
-    ev = evaluate(sampler, state.policy.actor(deterministic=True), task.eval_trajs, seed)
-    train_s = float(sum(t["sample_s"] + t["update_s"] for t in timing))
-    # Wall times apart from eval.json, so that eval.json is a pure function of the seed.
-    write_json(out / "wall.json", {"train_s": train_s, "eval_s": time.perf_counter() - t0,
-                                   "env_steps": state.env_steps})  # fmt: skip
-    record = evaluation(ev.returns, ev.lengths, deterministic=True, seed=seed,
-                        env_steps=state.env_steps)  # fmt: skip
-    write_json(eval_path, record)
-    return record
+            train(state, sampler, cfg, seed, log)
+        save_policy(out / "policy.pt", state.policy, task)
+        t0 = time.perf_counter()
+        ev = evaluate(sampler, state.policy.actor(deterministic=True), task.eval_trajs, seed)
+        train_s = float(sum(t["sample_s"] + t["update_s"] for t in timing))
+        # Wall times apart from eval.json, so that eval.json is a pure function of the seed.
+        write_json(out / "wall.json", {"train_s": train_s, "eval_s": time.perf_counter() - t0,
+                                       "env_steps": state.env_steps})  # fmt: skip
+        record = evaluation(ev.returns, ev.lengths, deterministic=True, seed=seed,
+                            env_steps=state.env_steps)  # fmt: skip
+        write_json(eval_path, record)
+        return record
 
 
 def _save_checkpoint(

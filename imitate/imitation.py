@@ -144,24 +144,19 @@ def _run_bc(out: Path, task: Task, demos: Demos, seed: int, config: dict[str, An
             cfg: BCConfig, force: bool) -> dict[str, Any]:  # fmt: skip
     ensure_writable(out)
     with run_lock(out):
-        return _run_bc_locked(out, task, demos, seed, config, cfg, force)
-
-
-def _run_bc_locked(out: Path, task: Task, demos: Demos, seed: int, config: dict[str, Any],
-                   cfg: BCConfig, force: bool) -> dict[str, Any]:  # fmt: skip
-    if not force and is_done(out, config):
-        return {**read_json(out / "eval.json"), "reused": True}
-    (out / "eval.json").unlink(missing_ok=True)
-    write_json(out / "config.json", {**config, **provenance()})
-    progress = CSVLog(out / "progress.csv", [])
-    policy = make_policy(task.obs_dim, task.act_dim, task.discrete)
-    t0 = time.perf_counter()
-    best = train_bc(policy, demos.obs, demos.acts, cfg, np.random.default_rng([seed, 0xBC]),
-                    progress.append)  # fmt: skip
-    save_policy(out / "policy.pt", best, task)
-    sampler = make_sampler(task, backend=config["backend"])
-    ev = evaluate(sampler, best.actor(deterministic=True), task.eval_trajs, seed)
-    write_json(out / "wall.json", {"train_s": time.perf_counter() - t0, "env_steps": 0})
-    record = evaluation(ev.returns, ev.lengths, deterministic=True, seed=seed, env_steps=0)
-    write_json(out / "eval.json", record)
-    return record
+        if not force and is_done(out, config):
+            return {**read_json(out / "eval.json"), "reused": True}
+        (out / "eval.json").unlink(missing_ok=True)
+        write_json(out / "config.json", {**config, **provenance()})
+        progress = CSVLog(out / "progress.csv", [])
+        policy = make_policy(task.obs_dim, task.act_dim, task.discrete)
+        t0 = time.perf_counter()
+        best = train_bc(policy, demos.obs, demos.acts, cfg, np.random.default_rng([seed, 0xBC]),
+                        progress.append)  # fmt: skip
+        save_policy(out / "policy.pt", best, task)
+        sampler = make_sampler(task, backend=config["backend"])
+        ev = evaluate(sampler, best.actor(deterministic=True), task.eval_trajs, seed)
+        write_json(out / "wall.json", {"train_s": time.perf_counter() - t0, "env_steps": 0})
+        record = evaluation(ev.returns, ev.lengths, deterministic=True, seed=seed, env_steps=0)
+        write_json(out / "eval.json", record)
+        return record
