@@ -106,6 +106,10 @@ def table1(results: Path) -> pd.DataFrame:
             row[f"{who} (ours)"] = _pm(ours[who]["mean"], ours[who]["std"]) if ours else "not run"
             row[f"{who} (paper)"] = _pm(p["mean"], p["std"])
             row[f"{who}_mean"] = ours[who]["mean"] if ours else np.nan
+        # Issue 8's check: (our expert - our random) / (paper expert - paper random).
+        span = paper.loc[(name, "expert")]["mean"] - paper.loc[(name, "random")]["mean"]
+        scaled = (row["expert_mean"] - row["random_mean"]) / span
+        row["expert scaled (ours vs paper)"] = "not run" if np.isnan(scaled) else f"{scaled:.3f}"
         rows.append(row)
     return pd.DataFrame(rows)
 
