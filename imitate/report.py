@@ -135,9 +135,14 @@ def table2(runs: pd.DataFrame) -> pd.DataFrame:
 def table3(runs: pd.DataFrame) -> pd.DataFrame:
     """Every Table 3 cell of the paper: ours (mean +/- std across runs), the paper's, flags."""
     paper = paper_results()
+    t1 = paper[paper.source == "Table 1"].set_index(["task", "algo"])["mean"]
     paper = paper[paper.source == "Table 3"]
     rows = []
     for p in paper.itertuples():
+        # The band a reproduction should land in: the paper's mean +/- 2 std, or +/- 5% of the
+        # paper's expert-minus-random range, whichever is wider.
+        band = max(2 * (p.std if pd.notna(p.std) else 0.0),
+                   0.05 * abs(t1[(p.task, "expert")] - t1[(p.task, "random")]))  # fmt: skip
         t = TASKS[p.task]
         sel = runs[(runs.task == p.task) & (runs.algo == p.algo)
                    & (runs.trajectories == p.trajectories)
@@ -159,6 +164,8 @@ def table3(runs: pd.DataFrame) -> pd.DataFrame:
             "std": float(means.std()) if len(means) else np.nan,  # population std (ddof 0)
             "paper_mean": float(p.mean), "paper_std": float(p.std) if pd.notna(p.std) else np.nan,
             "flags": "; ".join(flags) if len(means) else "not run",
+            "band": band,
+            "within_band": bool(abs(means.mean() - p.mean) <= band) if len(means) else None,
         })  # fmt: skip
     return pd.DataFrame(rows)
 

@@ -60,6 +60,8 @@ def test_table3_cells_by_hand(tmp_path):
     t3 = report.table3(report.collect(tmp_path).runs).set_index(["task", "algo", "trajectories"])
     acro = t3.loc[("acrobot", "bc", 1)]
     assert acro["runs"] == 7 and acro["flags"] == ""
+    # band: max(2 x 36.10, 5% of the paper's expert - random = 0.05 x 124.75)
+    assert acro["band"] == pytest.approx(72.2) and acro["within_band"]
     # per-run means are the 2-decimal values of SPEC.md, so the std agrees to 0.01
     assert round(acro["mean"], 2) == -130.60 and acro["std"] == pytest.approx(36.10, abs=0.01)
     one = t3.loc[("cartpole", "gail", 4)]
