@@ -25,7 +25,14 @@ from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
-from imitate.runs import ImitateError, RunLocked, read_json, run_lock, write_json
+from imitate.runs import (
+    ImitateError,
+    RunLocked,
+    atomic_write_bytes,
+    read_json,
+    run_lock,
+    write_json,
+)
 from imitate.tasks import ALGOS, TASK_GROUPS, TASKS, Task, get_task
 
 REACHER_LAMBDAS = (0.0, 1e-3, 1e-2)  # Table 3's Reacher block (SPEC.md section 4)
@@ -414,28 +421,39 @@ def ray_executor(address: str | None) -> Executor:
             ray.init(address=address, include_dashboard=False, log_to_driver=False,
                      configure_logging=False)  # fmt: skip
         remote = ray.remote(num_cpus=1, max_retries=0)(run_packed)
-        with contextlib.ExitStack() as locks:
-            pending = {}
-            for job in todo:  # the driver holds each run's lock while its task is out
-                try:
-                    locks.enter_context(run_lock(job.out_dir(results)))
-                except RunLocked:
-                    done({"job": job, "status": "locked", "wall_s": 0.0})
-                    continue
-                pending[remote.remote(job, _job_inputs(job, results), force)] = job
-            while pending:
+        # A bounded window of tasks in flight: inputs are shipped, and locks held, only for
+        # those (two per cluster CPU keeps every worker busy).
+        window = max(2, 2 * int(ray.cluster_resources().get("CPU", 1)))
+        queue = list(todo)
+        pending: dict[Any, tuple[Job, contextlib.ExitStack]] = {}
+        try:
+            while queue or pending:
+                while queue and len(pending) < window:
+                    job = queue.pop(0)
+                    lock = contextlib.ExitStack()
+                    try:  # the driver holds each run's lock while its task is out
+                        lock.enter_context(run_lock(job.out_dir(results)))
+                    except RunLocked:
+                        done({"job": job, "status": "locked", "wall_s": 0.0})
+                        continue
+                    pending[remote.remote(job, _job_inputs(job, results), force)] = (job, lock)
                 ready, _ = ray.wait(list(pending), num_returns=1)
-                job = pending.pop(ready[0])
-                try:
-                    res, files = ray.get(ready[0])
-                except Exception as e:  # noqa: BLE001 - a lost worker fails one job, not all
-                    res, files = {"job": job, "status": "failed", "error": str(e)[:200],
-                                  "wall_s": 0.0}, {}  # fmt: skip
-                from imitate.runs import atomic_write_bytes
-
-                # eval.json, the completion marker, lands last
-                for rel in sorted(files, key=lambda r: r.endswith("eval.json")):
-                    atomic_write_bytes(results / rel, files[rel])
+                job, lock = pending.pop(ready[0])
+                with lock:
+                    try:
+                        res, files = ray.get(ready[0])
+                    except Exception as e:  # noqa: BLE001 - a lost worker fails one job only
+                        msg = str(e).splitlines()[0][:300] if str(e) else type(e).__name__
+                        res = {"job": job, "status": "failed", "error": msg, "wall_s": 0.0}
+                        files = {str((job.out_dir(results) / "failed.json").relative_to(
+                            results)): json.dumps({"job": dataclasses.asdict(job),
+                                                   "error": msg}).encode()}  # fmt: skip
+                    # eval.json, the completion marker, lands last
+                    for rel in sorted(files, key=lambda r: r.endswith("eval.json")):
+                        atomic_write_bytes(results / rel, files[rel])
                 done(res)
+        finally:
+            for _, lock in pending.values():
+                lock.close()
 
     return submit_all
