@@ -112,3 +112,25 @@ def test_runs_of_older_revisions_still_count_as_done(tmp_path):
     path.write_text(json.dumps(config))
     assert train_expert(TASKS["cartpole"], tmp_path, seed=0, iterations=2).get("reused")
     assert not train_expert(TASKS["cartpole"], tmp_path, seed=0, iterations=3).get("reused")
+
+
+def test_ctrl_c_stops_cleanly_and_the_rerun_resumes(tmp_path):
+    cmd = [sys.executable, "-m", "imitate", "train-expert", "cartpole", "--iterations", "40",
+           "--batch-size", "2000", "--results", str(tmp_path)]  # fmt: skip
+    proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True)
+    progress = tmp_path / "experts/cartpole/progress.csv"
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        if progress.exists() and len(progress.read_text().splitlines()) >= 3:
+            break
+        time.sleep(0.01)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and "Traceback" not in err
+    assert "interrupted; rerun the same command to resume" in err
+    done = len(progress.read_text().splitlines()) - 1
+    assert 2 <= done < 40 and not (tmp_path / "experts/cartpole/eval.json").exists()
+    out = subprocess.run(cmd, capture_output=True, text=True, check=True)
+    assert "cartpole expert" in out.stdout
+    rows = progress.read_text().splitlines()
+    assert len(rows) == 41 and [r.split(",")[0] for r in rows[1:]] == [str(i) for i in range(40)]
