@@ -283,14 +283,14 @@ class EnvPoolSampler(Sampler):
 
 
 def default_num_envs(task: Task, backend: str) -> int:
-    """Envs per sampler: 16, or 64 for EnvPool on classic control.
+    """Envs per sampler: 16, or 32 for EnvPool on classic control.
 
-    An EnvPool step call costs about 90 us whatever the number of envs, which is many
-    classic-control steps; 64 envs amortise it (measured: 180k -> 720k env steps/s on
-    MountainCar).  The sampler starts only as many episodes as the batch needs, so the idle
-    envs cost only their cheap C++ steps.
+    An EnvPool step call has a fixed cost of tens of microseconds, many classic-control steps'
+    worth, so more envs amortise it; but the pool steps every env, also those whose episode is
+    not needed for the batch.  Measured here (5,000-pair batches, one thread): 16 -> 32 -> 64
+    envs gave 69k -> 91k -> 73k steps/s on Acrobot and 88k -> 100k -> 58k on MountainCar.
     """
-    return 64 if backend == "envpool" and not task.is_mujoco else 16
+    return 32 if backend == "envpool" and not task.is_mujoco else 16
 
 
 def make_sampler(task: Task, num_envs: int | None = None, backend: str = "gymnasium") -> Sampler:
