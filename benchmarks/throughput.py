@@ -187,7 +187,8 @@ def main() -> None:
         f"Versions: {package_versions()}; git revision {git_revision()}.",
         "Batches: the paper's pairs per iteration (Table 2)"
         + (" divided by 5 (--quick)" if args.quick else "")
-        + "; 100-100 tanh policy and value nets; 16 envs per policy forward. SB3-contrib: "
+        + "; 100-100 tanh policy and value nets; 16 envs per policy forward (EnvPool on classic "
+        "control: 32). SB3-contrib: "
         "default TRPO and MlpPolicy, n_steps 2048 per env, on the same env id and cap.",
         "",
         "| " + " | ".join(cols) + " |",
