@@ -332,7 +332,8 @@ def _learning_curves(runs: pd.DataFrame, out: Path, plt: Any) -> list[Path]:
                 ax.fill_between(np.arange(n), arr.min(0), arr.max(0), alpha=0.15)
             name = ALGO_NAMES[algo] + (f" λ={lam:g}" if lam else "")
             ax.set(title=f"{task} {name}", xlabel="iteration")
-            ax.legend(fontsize=6)
+            if ax.get_legend_handles_labels()[0]:
+                ax.legend(fontsize=6)
         axes[0][0].set_ylabel("true return (training batch)")
         written += _save(fig, out, f"curves_{task}")
         plt.close(fig)

@@ -40,7 +40,14 @@ def test_every_paper_grid_cell_has_a_paper_row():
 
 
 def _run(results: Path, task, algo, k, seed, returns, lam=0.0, iterations=301, batch=5000):
-    d = results / "runs" / task / algo / f"trajs-{k}" / f"seed-{seed}"
+    d = (
+        results
+        / "runs"
+        / task
+        / (algo + (f"-ent{lam:g}" if lam else ""))
+        / f"trajs-{k}"
+        / f"seed-{seed}"
+    )
     d.mkdir(parents=True)
     cfg = {"task": task, "algo": algo, "trajectories": k, "seed": seed, "causal_entropy": lam}
     cfg |= {"bc": {"steps": iterations}} if algo == "bc" else {
@@ -92,14 +99,20 @@ def test_write_report_tables_figures_readme(tmp_path):
         d = _run(tmp_path, "cartpole", "gail", 1, s, [150.0 + 10 * s])
         (d / "progress.csv").write_text("iter,return_mean\n0,20.0\n1,150.0\n")
         _run(tmp_path, "cartpole", "bc", 1, s, [60.0 + s], iterations=1001)
-    data = tmp_path / "data/cartpole"
-    data.mkdir(parents=True)
-    (data / "table1.json").write_text(
-        json.dumps({"expert": {"mean": 200.0, "std": 0.0}, "random": {"mean": 20.0, "std": 8.0}})
-    )
+    for lam in (0.0, 0.001):
+        _run(tmp_path, "reacher", "gail", 4, 0, [-10.0 - 1000 * lam], lam=lam, iterations=201,
+             batch=50000)  # fmt: skip
+    for task, (expert, rand) in {"cartpole": (200.0, 20.0), "reacher": (-4.0, -43.0)}.items():
+        data = tmp_path / "data" / task
+        data.mkdir(parents=True)
+        (data / "table1.json").write_text(
+            json.dumps(
+                {"expert": {"mean": expert, "std": 0.0}, "random": {"mean": rand, "std": 8.0}}
+            )
+        )
     info = report.write_report(tmp_path)
     out = tmp_path / "report"
-    assert info["runs"] == 4 and not info["problems"]
+    assert info["runs"] == 6 and not info["problems"]
     for name in ("table1", "table2", "table3_layout"):
         for ext in ("md", "csv", "tex"):
             assert (out / f"{name}.{ext}").stat().st_size > 0
@@ -107,11 +120,13 @@ def test_write_report_tables_figures_readme(tmp_path):
     header = (out / "table3.csv").read_text().splitlines()[0].split(",")
     assert {"task", "trajectories", "algo", "causal_entropy", "runs", "mean", "std",
             "paper_mean", "paper_std"} <= set(header)  # fmt: skip
-    for fig in ("figure1a", "curves_cartpole"):
+    for fig in ("figure1a", "figure1b", "curves_cartpole"):
         assert (out / f"{fig}.png").stat().st_size > 1000 and (out / f"{fig}.pdf").exists()
     readme = (out / "README.md").read_text()
     assert "155.00 ± 5.00 (n=2) [2/7 runs]" in readme and "not run" in readme
     assert "imitate report" in readme
+    reacher = (out / "table3_reacher.md").read_text()
+    assert "-10.00 ± 0.00 (n=1) [1/7 runs]" in reacher and "-11.00" in reacher
 
 
 def test_report_does_not_import_torch(tmp_path):
