@@ -117,7 +117,13 @@ def test_runs_of_older_revisions_still_count_as_done(tmp_path):
 def test_ctrl_c_stops_cleanly_and_the_rerun_resumes(tmp_path):
     cmd = [sys.executable, "-m", "imitate", "train-expert", "cartpole", "--iterations", "40",
            "--batch-size", "2000", "--results", str(tmp_path)]  # fmt: skip
-    proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True)
+
+    # A parent started in the background may ignore SIGINT, and children inherit that; give the
+    # child the default disposition, so Python turns Ctrl-C into KeyboardInterrupt as in a shell.
+    def default_sigint() -> None:
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+    proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True, preexec_fn=default_sigint)
     progress = tmp_path / "experts/cartpole/progress.csv"
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline:
