@@ -49,6 +49,8 @@ def clean_errors(fn: F) -> F:
             _fail(str(e.args[0]))
         except (ImitateError, ValueError) as e:
             _fail(str(e))
+        except OSError as e:  # a file system problem: say which file, not a traceback
+            _fail(f"{e.strerror or e}: {e.filename}" if e.filename else str(e))
         except KeyboardInterrupt:
             typer.echo("interrupted; rerun the same command to resume", err=True)
             raise typer.Exit(code=130) from None

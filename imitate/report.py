@@ -10,6 +10,8 @@ cells not run say so, and are never shown as zero.
 from __future__ import annotations
 
 import json
+import os
+import tempfile
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -250,9 +252,11 @@ def _scale(x: np.ndarray | float, bounds: tuple[float, float]) -> Any:
 def _save(fig: Any, out: Path, name: str) -> list[Path]:
     paths = []
     for ext in ("png", "pdf"):
-        tmp = out / f".{name}.tmp.{ext}"
-        fig.savefig(tmp, dpi=110, bbox_inches="tight")
-        tmp.replace(out / f"{name}.{ext}")
+        # A unique temp name: two sweeps finishing together may both write the report.
+        fd, tmp = tempfile.mkstemp(dir=out, prefix=f".{name}.", suffix=f".{ext}.tmp")
+        os.close(fd)
+        fig.savefig(tmp, format=ext, dpi=110, bbox_inches="tight")
+        os.replace(tmp, out / f"{name}.{ext}")
         paths.append(out / f"{name}.{ext}")
     return paths
 
