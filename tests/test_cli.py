@@ -76,3 +76,9 @@ def test_train_then_evaluate(tmp_path):
     assert result.exit_code == 0 and json.loads(result.output)["episodes"] == 5
     policy = tmp_path / "experts/cartpole/policy.pt"
     _fails(["evaluate", "acrobot", "--policy", str(policy)], "not 'acrobot'")
+
+
+def test_report_into_an_impossible_directory_is_one_line(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    _fails(["report", "--results", str(tmp_path), "--out", str(blocker / "out")], "file")
