@@ -15,8 +15,6 @@ import numpy as np
 
 from imitate.tasks import Task
 
-BACKENDS = ("gymnasium",)
-
 
 def make_env(task: Task) -> gym.Env:
     """The task's Gymnasium env with the paper's episode cap, spaces checked against ``task``."""

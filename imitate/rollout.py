@@ -72,7 +72,6 @@ class Sampler:
         self.task = task
         self.envs = [make_raw_env(task) for _ in range(num_envs)]
         self.bounds = action_bounds(self.envs[0])
-        self.calls = 0
 
     def random_actor(self) -> Actor:
         """Uniform random actions, the paper's random policy (``print_env_randreturn.py``)."""
@@ -163,7 +162,6 @@ class Sampler:
                     done_len[1] += 1
                     if want_more():
                         start(i, first=False)
-        self.calls += 1
         lengths = np.array([o[1] for o in out], np.int64)
         return Batch(
             obs=np.concatenate([p[0] for p in pieces]),
@@ -193,7 +191,7 @@ class EnvPoolSampler(Sampler):
             raise ValueError("the envpool backend needs `pip install 'imitate[envpool]'`") from None
         if task.env_id not in envpool.list_all_envs():
             raise ValueError(f"EnvPool has no {task.env_id}")
-        self.task, self.num_envs, self.calls = task, num_envs, 0
+        self.task, self.num_envs = task, num_envs
         self._make = envpool.make_gymnasium
         # EnvPool declares float64 Box bounds that Gymnasium casts to float32 with a warning on
         # every pool; the bounds are exactly representable (+-1, +-0.4), so it says nothing.
@@ -264,7 +262,6 @@ class EnvPoolSampler(Sampler):
                 started += int(active[i])
             obs = nxt
             step += 1
-        self.calls += 1
         obs_all = np.asarray(obs_steps, np.float32)  # (steps, n, obs_dim)
         act_all = np.asarray(act_steps)
         rew_all = np.asarray(rew_steps, np.float64)
