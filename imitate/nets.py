@@ -91,6 +91,52 @@ def _numpy_mlp(net: nn.Sequential, norm: Standardizer) -> Callable[[np.ndarray],
     return forward
 
 
+def mlp_products(
+    net: nn.Sequential, x: torch.Tensor
+) -> tuple[Callable[[torch.Tensor], torch.Tensor], Callable[[torch.Tensor], torch.Tensor]]:
+    """J v and J^T u for the Jacobian J of ``net(x)`` with respect to ``net``'s parameters.
+
+    ``net`` is an ``mlp`` (Linear and Tanh layers); parameter vectors are flat in
+    ``net.parameters()`` order.  Written out by hand (forward-mode tangents, then backprop)
+    because the Fisher products of TRPO's conjugate gradient are this sandwich J^T M J, and
+    autograd's double backward costs several times these few matrix products (benchmarks/).
+    """
+    lins = [m for m in net if isinstance(m, nn.Linear)]
+    if len(lins) != sum(1 for m in net if not isinstance(m, nn.Tanh)):
+        raise TypeError("mlp_products needs a Linear/Tanh network")
+    with torch.no_grad():
+        ins = [x]  # the input of every linear layer
+        for lin in lins[:-1]:
+            ins.append(torch.tanh(torch.addmm(lin.bias, ins[-1], lin.weight.T)))
+        slopes = [1 - h * h for h in ins[1:]]  # tanh' at each hidden layer
+    sizes = [(lin.weight.numel(), lin.bias.numel()) for lin in lins]
+
+    @torch.no_grad()
+    def jvp(v: torch.Tensor) -> torch.Tensor:
+        off, dh = 0, None
+        for i, lin in enumerate(lins):
+            nw, nb = sizes[i]
+            dw, db = v[off : off + nw].view_as(lin.weight), v[off + nw : off + nw + nb]
+            off += nw + nb
+            dz = torch.addmm(db, ins[i], dw.T)
+            if dh is not None:
+                dz = dz.addmm_(dh, lin.weight.T)
+            if i < len(slopes):
+                dh = dz * slopes[i]
+        return dz
+
+    @torch.no_grad()
+    def vjp(u: torch.Tensor) -> torch.Tensor:
+        grads: list[torch.Tensor] = []
+        for i in range(len(lins) - 1, -1, -1):
+            grads += [u.sum(0), (u.T @ ins[i]).reshape(-1)]
+            if i > 0:
+                u = (u @ lins[i].weight) * slopes[i - 1]
+        return torch.cat(grads[::-1])
+
+    return jvp, vjp
+
+
 class GaussianPolicy(nn.Module):
     """Diagonal Gaussian; mean from the MLP, state-independent log-std (``rl.py:104-166``)."""
 
@@ -126,6 +172,24 @@ class GaussianPolicy(nn.Module):
         """Differential entropy per row: (B,)."""
         _, log_std = params.chunk(2, dim=-1)
         return log_std.sum(-1) + 0.5 * self.act_dim * math.log(2 * math.pi * math.e)
+
+    def fisher_product(
+        self, obs: torch.Tensor, old: torch.Tensor
+    ) -> Callable[[torch.Tensor], torch.Tensor]:
+        """V -> F v, F the Hessian of mean KL(old || pi) over ``obs`` at the current weights.
+
+        At the weights that gave ``old`` this is J^T M J: M = diag(1 / sigma^2) for the mean
+        and 2 for each log-std (their cross terms vanish there), so no second derivatives.
+        Flat vectors are in ``parameters()`` order: log_std first, then the net.
+        """
+        jvp, vjp = mlp_products(self.net, self.obsnorm(obs))
+        inv_var = torch.exp(-2 * old[:, self.act_dim :]) / len(obs)
+        k = self.act_dim
+
+        def product(v: torch.Tensor) -> torch.Tensor:
+            return torch.cat([2 * v[:k], vjp(jvp(v[k:]) * inv_var)])
+
+        return product
 
     def actor(self, deterministic: bool = False) -> Actor:
         """Numpy sampler from the current weights: the mean, or mean + std * N(0, 1)."""
@@ -167,6 +231,24 @@ class CategoricalPolicy(nn.Module):
     def entropy(self, params: torch.Tensor) -> torch.Tensor:
         """Entropy per row: (B,)."""
         return -(torch.exp(params) * params).sum(-1)
+
+    def fisher_product(
+        self, obs: torch.Tensor, old: torch.Tensor
+    ) -> Callable[[torch.Tensor], torch.Tensor]:
+        """V -> F v, F the Hessian of mean KL(old || pi) over ``obs`` at the current weights.
+
+        At the weights that gave ``old`` this is J^T M J with M = diag(p) - p p^T per row, the
+        Hessian of the KL in the logits, so no second derivatives are needed.
+        """
+        jvp, vjp = mlp_products(self.net, self.obsnorm(obs))
+        p = torch.exp(old)
+
+        def product(v: torch.Tensor) -> torch.Tensor:
+            u = jvp(v)
+            pu = p * u
+            return vjp((pu - p * pu.sum(-1, keepdim=True)) / len(obs))
+
+        return product
 
     def actor(self, deterministic: bool = False) -> Actor:
         """Numpy sampler: the argmax, or a Gumbel-max draw from the softmax."""
@@ -215,6 +297,19 @@ class ValueNet(nn.Module):
         """Standardised prediction: (B,)."""
         x = torch.cat([self.obsnorm(obs), time_frac.reshape(-1, 1)], dim=-1)
         return self.net(x).squeeze(-1)
+
+    def change_product(
+        self, obs: torch.Tensor, time_frac: torch.Tensor
+    ) -> Callable[[torch.Tensor], torch.Tensor]:
+        """V -> H v, H the Hessian of mean (V - V_now)^2 over the rows: 2 J^T J / B."""
+        x = torch.cat([self.obsnorm(obs), time_frac.reshape(-1, 1)], dim=-1)
+        jvp, vjp = mlp_products(self.net, x)
+        scale = 2.0 / len(obs)
+
+        def product(v: torch.Tensor) -> torch.Tensor:
+            return vjp(jvp(v) * scale)
+
+        return product
 
     @torch.no_grad()
     def predict(self, obs: np.ndarray, time_frac: np.ndarray) -> np.ndarray:

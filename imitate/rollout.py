@@ -226,6 +226,7 @@ class EnvPoolSampler(Sampler):
         n = self.num_envs if episodes is None else min(self.num_envs, episodes)
         pool = self._pool(n, int(seq.spawn(1)[0].generate_state(1)[0] % 2**31))
         obs, _ = pool.reset()
+        step_pool = _stepper(pool)
         obs_steps, act_steps, rew_steps = [], [], []
         start = np.zeros(n, np.int64)  # pool step at which each env's current episode began
         active = np.zeros(n, bool)  # recording an episode
@@ -246,7 +247,7 @@ class EnvPoolSampler(Sampler):
         step = 0
         while active.any():
             acts = actor(obs, rng)  # one forward for all envs; unrecorded ones are ignored
-            nxt, rew, term, trunc, _ = pool.step(acts)
+            nxt, rew, term, trunc = step_pool(acts)
             obs_steps.append(obs)
             act_steps.append(acts)
             rew_steps.append(rew)
@@ -277,6 +278,40 @@ class EnvPoolSampler(Sampler):
             terminated=np.array([s[3] for s in segments], bool),
             final_obs=np.stack([s[4] for s in segments]),
         )
+
+
+def _stepper(pool):  # noqa: ANN001, ANN202 - envpool's own types
+    """A function: actions -> (obs, reward, terminated, truncated) of every env, in env order.
+
+    EnvPool's public ``step`` builds Gymnasium's info dict and converts the actions on every
+    call; its C++ ``_send``/``_recv`` underneath take and give flat arrays.  Using them directly
+    saves a third of a classic-control step (benchmarks/throughput.py); a pool without them
+    falls back to ``step``.  The actions' dtype and the env ids are fixed by the pool's spec.
+    """
+    if not all(hasattr(pool, a) for a in ("_send", "_recv", "_from", "_state_keys")):
+
+        def public(acts: np.ndarray) -> tuple[np.ndarray, ...]:
+            nxt, rew, term, trunc, _ = pool.step(acts)
+            return nxt, rew, term, trunc
+
+        return public
+    keys = list(pool._state_keys)
+    i_obs, i_rew, i_done, i_trunc = (keys.index(k) for k in ("obs", "reward", "done", "trunc"))
+    send, recv = pool._send, pool._recv
+    arrays: list[np.ndarray] = []  # env ids, player ids, actions (``_from``'s order)
+
+    def raw(acts: np.ndarray) -> tuple[np.ndarray, ...]:
+        if not arrays:  # the first call converts (and checks) as ``step`` would
+            arrays.extend(pool._from(acts))
+            pool._check_action(arrays)
+        else:  # the action array comes last (``_action_keys``)
+            arrays[-1] = np.ascontiguousarray(acts, dtype=arrays[-1].dtype)
+        send(arrays)
+        out = recv()
+        trunc = out[i_trunc]
+        return out[i_obs], out[i_rew], out[i_done] & ~trunc, trunc
+
+    return raw
 
 
 def default_num_envs(task: Task, backend: str) -> int:

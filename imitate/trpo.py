@@ -4,7 +4,9 @@ The pieces are pure functions with exact tests: ``gae``, ``discounted_returns``,
 ``conjugate_gradient``, ``fisher_vector_product`` and ``line_search``.  ``trust_region_step``
 combines them for both the policy (KL trust region) and the value function (the paper fits V by
 one trust-region step on the MSE, with the mean squared change of its standardised predictions as
-the constraint).  ``train`` is the one loop behind experts, FEM, GTAL and GAIL; only the cost
+the constraint).  Its curvature products are the closed forms J^T M J of ``nets.py``, which equal
+``fisher_vector_product``'s autograd Hessian at the old weights (tested) at a fraction of its
+cost.  ``train`` is the one loop behind experts, FEM, GTAL and GAIL; only the cost
 learner changes.  It does no I/O: a ``log`` callback receives every iteration.
 """
 
@@ -145,7 +147,7 @@ class StepStats:
 def trust_region_step(
     params: list[torch.nn.Parameter],
     evaluate: Callable[[], tuple[torch.Tensor, torch.Tensor]],
-    constraint_sub: Callable[[], torch.Tensor],
+    constraint_product: Callable[[], Callable[[torch.Tensor], torch.Tensor]],
     max_kl: float,
     damping: float,
     cfg: TRPOConfig,
@@ -153,16 +155,17 @@ def trust_region_step(
     """One natural-gradient step on ``params`` maximising an objective (SPEC.md section 3).
 
     ``evaluate`` returns (objective, constraint) at the current ``params`` from one forward pass.
-    Solves (H + damping I) x = g by CG with H the Hessian of ``constraint_sub`` (the constraint
-    on a random subsample), scales the step to 1/2 s^T (H + damping I) s = max_kl, then line
-    searches with the objective counted -inf where the constraint > kl_wall x max_kl.
+    Solves (H + damping I) x = g by CG with H the Hessian of the constraint on a random
+    subsample (``constraint_product()`` builds v -> H v at the current ``params``), scales the
+    step to 1/2 s^T (H + damping I) s = max_kl, then line searches with the objective counted
+    -inf where the constraint > kl_wall x max_kl.
     """
     obj0, _ = evaluate()
     g = torch.cat([x.reshape(-1) for x in torch.autograd.grad(obj0, params)])
     f0 = obj0.item()
     if g.abs().max().item() < 1e-6:  # Ho skips tiny gradients (optim.py)
         return StepStats(0.0, 0.0, 0.0)
-    hvp = fisher_vector_product(constraint_sub(), params)
+    hvp = constraint_product()
 
     def avp(v: torch.Tensor) -> torch.Tensor:
         return hvp(v) + damping * v
@@ -215,7 +218,7 @@ def trpo_step(
     stats = trust_region_step(
         list(policy.parameters()),
         evaluate,
-        lambda: policy.kl(at["old"][sub], policy.dist_params(obs[sub])).mean(),
+        lambda: policy.fisher_product(obs[sub], at["old"][sub]),
         cfg.max_kl,
         cfg.cg_damping,
         cfg,
@@ -255,7 +258,7 @@ def fit_value(
     stats = trust_region_step(
         list(value.net.parameters()),
         evaluate,
-        lambda: ((value(obs_t[sub], tf[sub]) - at["old"][sub]) ** 2).mean(),
+        lambda: value.change_product(obs_t[sub], tf[sub]),
         cfg.vf_max_kl,
         cfg.vf_cg_damping,
         cfg,

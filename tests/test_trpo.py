@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from imitate.config import TRPOConfig
-from imitate.nets import CategoricalPolicy, GaussianPolicy, Standardizer, ValueNet
+from imitate.nets import CategoricalPolicy, GaussianPolicy, Standardizer, ValueNet, make_policy
 from imitate.rollout import Batch
 from imitate.trpo import (
     advantages_and_targets,
@@ -219,3 +219,55 @@ def test_numpy_actor_matches_torch_forward(rng, discrete):
         np.testing.assert_array_equal(out, params.argmax(-1))
     else:
         np.testing.assert_allclose(out, params[:, :3], rtol=1e-4, atol=1e-5)
+
+
+@pytest.mark.parametrize("discrete", [False, True])
+def test_closed_form_fisher_product_equals_autograd_hessian(rng, discrete):
+    torch.manual_seed(0)
+    pol = make_policy(3, 2, discrete, hidden=(5, 4)).double()
+    with torch.no_grad():  # non-trivial output layer, log-std and obs-norm
+        for p in pol.parameters():
+            p.copy_(torch.tensor(rng.standard_normal(p.shape)))
+    pol.obsnorm.update(rng.standard_normal((20, 3)) * 3 + 1)
+    obs = torch.tensor(rng.standard_normal((11, 3)))
+    with torch.no_grad():
+        old = pol.dist_params(obs)
+    params = list(pol.parameters())
+    reference = fisher_vector_product(pol.kl(old, pol.dist_params(obs)).mean(), params)
+    closed = pol.fisher_product(obs, old)
+    for _ in range(3):
+        v = torch.tensor(rng.standard_normal(sum(p.numel() for p in params)))
+        np.testing.assert_allclose(closed(v).numpy(), reference(v).numpy(), rtol=1e-9, atol=1e-12)
+
+
+def test_closed_form_value_change_product_equals_autograd_hessian(rng):
+    torch.manual_seed(0)
+    value = ValueNet(3, hidden=(6, 5)).double()
+    with torch.no_grad():
+        for p in value.net.parameters():
+            p.copy_(torch.tensor(rng.standard_normal(p.shape)))
+    obs = torch.tensor(rng.standard_normal((9, 3)))
+    tf = torch.tensor(rng.uniform(0, 1, 9))
+    with torch.no_grad():
+        now = value(obs, tf)
+    params = list(value.net.parameters())
+    reference = fisher_vector_product(((value(obs, tf) - now) ** 2).mean(), params)
+    closed = value.change_product(obs, tf)
+    for _ in range(3):
+        v = torch.tensor(rng.standard_normal(sum(p.numel() for p in params)))
+        np.testing.assert_allclose(closed(v).numpy(), reference(v).numpy(), rtol=1e-9, atol=1e-12)
+
+
+def test_closed_form_fisher_matches_the_explicit_gaussian_fisher(rng):
+    pol = _gaussian_with_params(rng)
+    obs = torch.tensor(rng.standard_normal((7, 2)))
+    with torch.no_grad():
+        old = pol.dist_params(obs)
+    z = torch.cat([obs, torch.ones(7, 1, dtype=torch.float64)], dim=1)
+    fisher = torch.zeros(4, 4, dtype=torch.float64)
+    fisher[0, 0] = 2.0
+    fisher[1:, 1:] = z.T @ z / 7 / math.exp(0.6)
+    v = torch.tensor(rng.standard_normal(4))
+    np.testing.assert_allclose(
+        pol.fisher_product(obs, old)(v).numpy(), (fisher @ v).numpy(), rtol=1e-10
+    )
