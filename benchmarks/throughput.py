@@ -16,7 +16,6 @@ paper's 100-100 nets; and SB3-contrib's TRPO (default ``MlpPolicy``) end to end 
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import os
 import platform
 import statistics
@@ -99,7 +98,7 @@ def sampling(task: Task, backend: str, steps: int) -> float:
 
 def end_to_end(task: Task, backend: str, batch: int, iterations: int, gail: bool) -> float:
     """Whole iterations of the paper's TRPO (+ GAIL's discriminator): env steps per second."""
-    cfg = dataclasses.replace(imitation_config(task, iterations, batch), backend=backend)
+    cfg = imitation_config(task, iterations, batch, backend=backend)
     policy = make_policy(task.obs_dim, task.act_dim, task.discrete, cfg.hidden)
     sampler = make_sampler(task, cfg.num_envs, backend)
     warm = sampler.sample(sampler.random_actor(), seed=9, min_steps=min(batch, 5000))

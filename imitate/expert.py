@@ -257,6 +257,8 @@ def _resume(
         st.value.load_state_dict(blob["value"])
         st.cost.load_state_dict(blob["cost"])
         st.iteration, st.env_steps = int(blob["iteration"]), int(blob["env_steps"])
-        return list(blob["rows"]), list(blob["timing"])
+        rows = list(blob["rows"])
+        st.length_hint = float(rows[-1]["length_mean"]) if rows else 0.0  # as train() left it
+        return rows, list(blob["timing"])
     except (KeyError, TypeError, RuntimeError) as e:
         raise ImitateError(f"corrupt checkpoint {path}: {e}; rerun with --force") from None

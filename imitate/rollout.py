@@ -11,6 +11,7 @@ policy's weights and that pair alone.  That is what makes interrupted runs resum
 
 from __future__ import annotations
 
+import math
 import warnings
 from dataclasses import dataclass
 
@@ -90,12 +91,14 @@ class Sampler:
         seed: int | tuple[int, ...],
         min_steps: int | None = None,
         episodes: int | None = None,
+        length_hint: float | None = None,
     ) -> Batch:
         """Complete trajectories: until at least ``min_steps`` pairs, or exactly ``episodes``.
 
         New episodes start only while the quota is unmet, and every started episode is
         finished (as Ho's sampler finishes pending rollouts), so short episodes are not
-        over-represented.  ``seed`` fixes env resets and action noise.
+        over-represented.  ``seed`` fixes env resets and action noise.  ``length_hint`` (the
+        expected episode length) only sizes EnvPool's pool; this sampler ignores it.
         """
         if (min_steps is None) == (episodes is None):
             raise ValueError("give exactly one of min_steps and episodes")
@@ -174,6 +177,12 @@ class Sampler:
         )
 
 
+POOL_RANGE = (16, 64)
+"""EnvPool pool sizes that a length hint may choose (``EnvPoolSampler.sample``)."""
+HINT_MARGIN = 0.9
+"""Running episodes count as this fraction of the hinted length until one ends."""
+
+
 class EnvPoolSampler(Sampler):
     """The same contract as ``Sampler`` on EnvPool's C++ vectorised envs (optional extra).
 
@@ -212,18 +221,31 @@ class EnvPoolSampler(Sampler):
         seed: int | tuple[int, ...],
         min_steps: int | None = None,
         episodes: int | None = None,
+        length_hint: float | None = None,
     ) -> Batch:
         """Complete trajectories: until at least ``min_steps`` pairs, or exactly ``episodes``.
 
         Every pool step is written whole into step-major buffers (a few numpy calls per step,
-        whatever the number of envs); trajectories are cut out of them afterwards.
+        whatever the number of envs); trajectories are cut out of them afterwards.  With a
+        ``length_hint`` (the expected episode length, e.g. the last batch's mean) the pool has
+        one env per expected episode, within [16, 64]: a pool step costs about the same for
+        every env it holds (its fixed cost is tens of microseconds), and the batch lasts about
+        one episode instead of two rounds whose second leaves most envs idle.
         """
         if (min_steps is None) == (episodes is None):
             raise ValueError("give exactly one of min_steps and episodes")
         task, horizon = self.task, self.task.horizon
         seq = np.random.SeedSequence(list(np.atleast_1d(seed)))
         rng = np.random.default_rng(seq)
-        n = self.num_envs if episodes is None else min(self.num_envs, episodes)
+        # Until an episode ends, running episodes are projected at the hint less 10%, so the
+        # pool starts them all at once and a short fall rarely needs a second round.
+        expected = horizon if not length_hint else HINT_MARGIN * length_hint
+        if episodes is not None:
+            n = min(self.num_envs, episodes)
+        elif length_hint:
+            n = int(np.clip(math.ceil(min_steps / expected), *POOL_RANGE))
+        else:
+            n = self.num_envs
         pool = self._pool(n, int(seq.spawn(1)[0].generate_state(1)[0] % 2**31))
         obs, _ = pool.reset()
         step_pool = _stepper(pool)
@@ -237,7 +259,7 @@ class EnvPoolSampler(Sampler):
         def want_more(step: int) -> bool:
             if min_steps is None:
                 return started < episodes
-            mean_len = done_sum / len(segments) if segments else horizon
+            mean_len = done_sum / len(segments) if segments else expected
             running = np.maximum(mean_len - (step - start[active]), 1.0).sum()
             return steps + running < min_steps
 

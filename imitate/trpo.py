@@ -276,6 +276,8 @@ class TrainState:
     cost: CostLearner
     iteration: int = 0
     env_steps: int = 0
+    length_hint: float = 0.0
+    """The last batch's mean episode length (0: none yet); sizes EnvPool's pool."""
 
 
 def bootstrap_values(
@@ -347,7 +349,8 @@ def train(
         it = state.iteration
         t0 = time.perf_counter()
         rng = np.random.default_rng([seed, 1, it])
-        batch = sampler.sample(policy.actor(), seed=(seed, 2, it), min_steps=cfg.batch_size)
+        batch = sampler.sample(policy.actor(), seed=(seed, 2, it), min_steps=cfg.batch_size,
+                               length_hint=state.length_hint or None)  # fmt: skip
         t1 = time.perf_counter()
         rewards = cost.reward(batch)
         if cfg.causal_entropy > 0:  # bonus -lambda log pi(a|s), pre-update policy (SPEC 3)
@@ -364,6 +367,7 @@ def train(
         row.update(fit_value(value, batch.obs, batch.time / horizon, targets, cfg, rng))
         state.env_steps += batch.num_steps
         state.iteration += 1
+        state.length_hint = float(batch.lengths.mean())
         returns = batch.returns
         row = {
             "iter": it,

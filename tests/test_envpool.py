@@ -72,6 +72,19 @@ def test_auto_reset_never_splices_episodes():
     assert batch.returns.sum() == batch.num_steps  # reward 1 per step, no reset steps recorded
 
 
+def test_a_length_hint_fits_the_batch_into_one_round_of_episodes():
+    task = TASKS["mountaincar"]  # random actions never reach the flag: every episode is 200
+    s = make_sampler(task, None, "envpool")
+    plain = s.sample(s.random_actor(), seed=4, min_steps=5000)
+    hinted = s.sample(s.random_actor(), seed=4, min_steps=5000, length_hint=200.0)
+    # Without a hint the quota projects running episodes at the cap: 25 of the 32 envs start.
+    # The hint gives ceil(5000 / (0.9 x 200)) = 28 envs, all started at once: 5,600 pairs.
+    assert plain.num_steps == 25 * 200 and (plain.lengths == 200).all()
+    assert hinted.num_steps == 28 * 200 and (hinted.lengths == 200).all()
+    again = s.sample(s.random_actor(), seed=4, min_steps=5000, length_hint=200.0)
+    np.testing.assert_array_equal(hinted.obs, again.obs)
+
+
 def test_envpool_batches_are_seeded():
     task = TASKS["acrobot"]
     s = make_sampler(task, 4, "envpool")

@@ -55,11 +55,13 @@ def test_same_seed_gives_identical_progress(tmp_path):
     assert a == b and len(a.splitlines()) == 4
 
 
-def test_resuming_from_a_checkpoint_equals_an_uninterrupted_run(tmp_path):
-    task = TASKS["acrobot"]
-    train_expert(task, tmp_path / "full", seed=2, iterations=4, batch_size=1000)
-    train_expert(task, tmp_path / "part", seed=2, iterations=2, batch_size=1000)
-    train_expert(task, tmp_path / "part", seed=2, iterations=4, batch_size=1000)  # resumes at 2
+@pytest.mark.parametrize("backend", ["gymnasium", "envpool"])
+def test_resuming_from_a_checkpoint_equals_an_uninterrupted_run(tmp_path, backend):
+    # EnvPool also sizes its pool from the last batch's mean length, restored on resume.
+    task, kw = TASKS["acrobot"], {"seed": 2, "batch_size": 1000, "backend": backend}
+    train_expert(task, tmp_path / "full", iterations=4, **kw)
+    train_expert(task, tmp_path / "part", iterations=2, **kw)
+    train_expert(task, tmp_path / "part", iterations=4, **kw)  # resumes at 2
     full, part = (tmp_path / d / "experts/acrobot" for d in ("full", "part"))
     assert (full / "progress.csv").read_text() == (part / "progress.csv").read_text()
     pa, _ = load_policy(full / "policy.pt")
