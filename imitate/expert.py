@@ -177,7 +177,9 @@ def run_trpo(
         if ckpt_path.exists():
             rows, timing = _resume(ckpt_path, state, cfg, seed)
         eval_path.unlink(missing_ok=True)
-        write_json(out / "config.json", {**config, **provenance()})
+        prov = provenance()
+        prov["trained_by"] = _trained_by(out / "config.json", prov["git_revision"], len(rows))
+        write_json(out / "config.json", {**config, **prov})
         progress, timing_log = (
             CSVLog(out / "progress.csv", rows),
             CSVLog(out / "timing.csv", timing),
@@ -212,6 +214,22 @@ def run_trpo(
                             env_steps=state.env_steps)  # fmt: skip
         write_json(eval_path, record)
         return record
+
+
+def _trained_by(config_path: Path, revision: str, iteration: int) -> list[dict[str, Any]]:
+    """Which git revisions trained this run, from which iteration (a resumed run has several)."""
+    history: list[dict[str, Any]] = []
+    if iteration > 0 and config_path.exists():
+        try:
+            prev = read_json(config_path)
+        except ImitateError:
+            prev = {}
+        first = {"git_revision": prev.get("git_revision"), "from_iteration": 0}
+        history = list(prev.get("trained_by") or [first])
+        history = [h for h in history if h["from_iteration"] < iteration]
+    if not history or history[-1]["git_revision"] != revision:
+        history.append({"git_revision": revision, "from_iteration": iteration})
+    return history
 
 
 def _save_checkpoint(

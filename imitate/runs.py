@@ -196,7 +196,7 @@ def expert_dir(results: Path, task: str) -> Path:
     return results / "experts" / task
 
 
-PROVENANCE_KEYS = ("git_revision", "versions")
+PROVENANCE_KEYS = ("git_revision", "versions", "trained_by")
 
 
 def is_done(out: Path, config: dict[str, Any]) -> bool:

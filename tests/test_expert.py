@@ -142,3 +142,23 @@ def test_ctrl_c_stops_cleanly_and_the_rerun_resumes(tmp_path):
     assert "cartpole expert" in out.stdout
     rows = progress.read_text().splitlines()
     assert len(rows) == 41 and [r.split(",")[0] for r in rows[1:]] == [str(i) for i in range(40)]
+
+
+def test_a_run_resumed_at_another_revision_records_both(tmp_path, monkeypatch):
+    import imitate.expert as expert
+
+    task = TASKS["cartpole"]
+    monkeypatch.setattr(expert, "provenance", lambda: {"git_revision": "aaa", "versions": {}})
+    train_expert(task, tmp_path, seed=1, iterations=2, batch_size=500)
+    out = tmp_path / "experts/cartpole"
+    assert json.loads((out / "config.json").read_text())["trained_by"] == [
+        {"git_revision": "aaa", "from_iteration": 0}
+    ]
+    monkeypatch.setattr(expert, "provenance", lambda: {"git_revision": "bbb", "versions": {}})
+    train_expert(task, tmp_path, seed=1, iterations=3, batch_size=500)  # resumes at 2
+    config = json.loads((out / "config.json").read_text())
+    assert config["git_revision"] == "bbb"
+    assert config["trained_by"] == [
+        {"git_revision": "aaa", "from_iteration": 0},
+        {"git_revision": "bbb", "from_iteration": 2},
+    ]
