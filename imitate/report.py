@@ -116,6 +116,61 @@ def table1(results: Path) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def cost_table(results: Path, runs: pd.DataFrame) -> pd.DataFrame:
+    """Measured training time per run, and what each task's ``paper`` block costs at that rate.
+
+    One row per task and algorithm of the paper grid (and per expert): the runs measured at the
+    paper's budget, their mean training seconds and env steps per second (one core each), the
+    grid's number of runs, and the projected core-hours (runs x mean seconds).  Blocks with no
+    measured run say "not measured" rather than borrow another task's rate.
+    """
+    from imitate.sweep import grid  # plain Python: no torch
+
+    rows: list[dict[str, Any]] = []
+
+    def add(task: str, what: str, n_grid: int, secs: pd.Series, steps: pd.Series) -> None:
+        n = len(secs)
+        mean = float(secs.mean()) if n else float("nan")
+        rate = float(steps.sum() / secs.sum()) if n and secs.sum() > 0 else float("nan")
+        na = "not measured"
+        rows.append({"task": task, "run": what, "runs_measured": n, "grid_runs": n_grid,
+                     "mean_s_per_run": round(mean, 1) if n else na,
+                     "env_steps_per_s": round(rate) if rate > 0 else "",
+                     "block_core_h": round(n_grid * mean / 3600, 2) if n else na})  # fmt: skip
+
+    for name, t in TASKS.items():
+        expert = _expert_cost(results / "experts" / name)
+        if expert:
+            add(name, "expert", 1, pd.Series([expert[0]]), pd.Series([expert[1]]))
+        jobs = grid([name], ["bc", "fem", "gtal", "gail"], "paper")
+        mine = runs[(runs.task == name) & (runs.wall_s > 0)]
+        for algo in ("bc", "fem", "gtal", "gail"):
+            n_grid = sum(j.algo == algo for j in jobs)
+            if not n_grid:
+                continue
+            full = (mine.algo == algo) & (
+                mine.iterations == (t.bc_steps if algo == "bc" else t.imitation_iters)
+            )
+            if algo != "bc":
+                full &= mine.batch_size == t.steps_per_iter
+            add(name, ALGO_NAMES[algo], n_grid, mine.wall_s[full], mine.env_steps[full])
+    return pd.DataFrame(rows)
+
+
+def _expert_cost(d: Path) -> tuple[float, float] | None:
+    """(training seconds, env steps) of a finished expert, or None."""
+    if not (d / "eval.json").exists():
+        return None
+    try:
+        if (d / "wall.json").exists():
+            w = json.loads((d / "wall.json").read_text())
+            return float(w["train_s"]), float(w["env_steps"])
+        t, p = pd.read_csv(d / "timing.csv"), pd.read_csv(d / "progress.csv")
+        return float(t.sample_s.sum() + t.update_s.sum()), float(p.env_steps.iloc[-1])
+    except (OSError, ValueError, KeyError, AttributeError, IndexError, json.JSONDecodeError):
+        return None
+
+
 def table2(runs: pd.DataFrame) -> pd.DataFrame:
     """Training iterations and pairs per iteration actually used (TRPO runs) beside Table 2."""
     rows = []
@@ -373,6 +428,8 @@ def write_report(results: Path, out: Path | None = None, root: str = "runs") -> 
     md3r = _write_table(out, "table3_reacher", table3_wide(t3[t3.task == "reacher"]))
     atomic_write_bytes(out / "runs.csv", runs.drop(columns=["path"]).to_csv(index=False).encode())
     figs = figures(runs, t1, t3, results, out)
+    cost = cost_table(results, runs)
+    md_cost = _write_table(out, "cost", cost)
     core_h = runs.wall_s.sum() / 3600
     cells = int((t3.runs > 0).sum())
     lines = [
@@ -399,6 +456,14 @@ def write_report(results: Path, out: Path | None = None, root: str = "runs") -> 
         "Reacher, GAIL at each causal-entropy weight λ:",
         "",
         md3r,
+        "",
+        "## Compute: measured time per run, and the paper blocks at that rate",
+        "",
+        "Training seconds on one core per run at the paper's budget (the machine of the runs; "
+        "see `results/benchmarks/`), and the core-hours a whole `run-all --preset paper` block "
+        "of that task and algorithm takes at that rate.",
+        "",
+        md_cost,
         "",
         "## Figures",
         "",

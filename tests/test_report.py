@@ -157,3 +157,24 @@ def test_tables_name_every_task(tmp_path, name):
         else report.table2(report.collect(tmp_path).runs)
     )
     assert len(df) == 9
+
+
+def test_cost_table_projects_each_paper_block_from_measured_runs(tmp_path):
+    for seed, secs in enumerate((40.0, 60.0)):  # two GAIL CartPole runs at the paper's budget
+        d = _run(tmp_path, "cartpole", "gail", 1, seed, [200.0])
+        (d / "eval.json").write_text(json.dumps({"returns": [200.0], "env_steps": 1_500_000}))
+        (d / "wall.json").write_text(json.dumps({"train_s": secs, "env_steps": 1_500_000}))
+    d = _run(tmp_path, "cartpole", "fem", 1, 0, [200.0], iterations=61)  # smaller budget: no
+    (d / "wall.json").write_text(json.dumps({"train_s": 5.0, "env_steps": 300_000}))
+    expert = tmp_path / "experts" / "cartpole"
+    expert.mkdir(parents=True)
+    (expert / "eval.json").write_text(json.dumps({"returns": [200.0]}))
+    (expert / "wall.json").write_text(json.dumps({"train_s": 10.0, "env_steps": 500_000}))
+    cost = report.cost_table(tmp_path, report.collect(tmp_path).runs).set_index(["task", "run"])
+    gail = cost.loc[("cartpole", "GAIL")]
+    # 28 runs in the paper grid (4 sizes x 7 seeds) at a mean of 50 s: 28 x 50 / 3600 core-hours
+    assert (gail.runs_measured, gail.grid_runs, gail.mean_s_per_run) == (2, 28, 50.0)
+    assert gail.env_steps_per_s == 30_000 and gail.block_core_h == round(28 * 50 / 3600, 2)
+    assert cost.loc[("cartpole", "FEM")].block_core_h == "not measured"
+    assert cost.loc[("cartpole", "expert")].env_steps_per_s == 50_000
+    assert cost.loc[("humanoid", "GAIL")].grid_runs == 3
