@@ -281,7 +281,7 @@ def run_all_cmd(
     ex = sweep.local_executor(run_jobs) if executor == "local" else sweep.ray_executor(ray_address)
     t0 = time.monotonic()
     counts = sweep.sweep(task_list, algo_list, preset, results, ex, seeds, force, typer.echo,
-                         backend)  # fmt: skip
+                         backend, {"jobs": run_jobs, "executor": executor})  # fmt: skip
     typer.echo(f"{'task':12} {'k':>4} {'algo':12} {'runs':>4} {'mean':>10} {'std':>8}")
     for r in sweep.summary(task_list, algo_list, preset, results, seeds, backend):
         algo = r["algo"] + (f" l={r['causal_entropy']:g}" if r["causal_entropy"] else "")

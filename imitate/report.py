@@ -157,6 +157,40 @@ def cost_table(results: Path, runs: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def sweeps_table(results: Path, root: str = "runs") -> tuple[pd.DataFrame, float]:
+    """Every recorded ``run-all`` invocation on ``results/root`` and their wall time together.
+
+    The wall time counts each second once when sweeps overlapped (two processes on one
+    directory), so it is the elapsed time the runs took on this machine.
+    """
+    rows = []
+    for path in sorted((results / root / "sweeps").glob("*.json")):
+        try:
+            r = json.loads(path.read_text())
+            opts = r.get("options", {})
+            rows.append({"started": r["started"], "updated": r["updated"],
+                         "wall_h": round(float(r["wall_s"]) / 3600, 2), "status": r["status"],
+                         "git_revision": str(r["git_revision"])[:10],
+                         "tasks": ",".join(opts.get("tasks", [])), "jobs": opts.get("jobs"),
+                         "ran": r["counts"].get("done", 0),
+                         "failed": r["counts"].get("failed", 0)})  # fmt: skip
+        except (OSError, ValueError, KeyError, TypeError, AttributeError, json.JSONDecodeError):
+            continue
+    df = pd.DataFrame(rows)
+    if df.empty:
+        return df, 0.0
+    pairs = zip(df.started, df.updated, strict=True)
+    spans = sorted((pd.Timestamp(a), pd.Timestamp(b)) for a, b in pairs)
+    total, (cur_a, cur_b) = 0.0, spans[0]
+    for a, b in spans[1:]:
+        if a > cur_b:
+            total += (cur_b - cur_a).total_seconds()
+            cur_a, cur_b = a, b
+        else:
+            cur_b = max(cur_b, b)
+    return df, total + (cur_b - cur_a).total_seconds()
+
+
 def _expert_cost(d: Path) -> tuple[float, float] | None:
     """(training seconds, env steps) of a finished expert, or None."""
     if not (d / "eval.json").exists():
@@ -430,6 +464,8 @@ def write_report(results: Path, out: Path | None = None, root: str = "runs") -> 
     figs = figures(runs, t1, t3, results, out)
     cost = cost_table(results, runs)
     md_cost = _write_table(out, "cost", cost)
+    sweeps, sweep_s = sweeps_table(results, root)
+    md_sweeps = _write_table(out, "sweeps", sweeps) if len(sweeps) else "No sweep recorded."
     core_h = runs.wall_s.sum() / 3600
     cells = int((t3.runs > 0).sum())
     lines = [
@@ -464,6 +500,11 @@ def write_report(results: Path, out: Path | None = None, root: str = "runs") -> 
         "of that task and algorithm takes at that rate.",
         "",
         md_cost,
+        "",
+        f"`run-all` invocations recorded in `{root}/sweeps/` (wall time, overlaps counted "
+        f"once: {sweep_s / 3600:.2f} h):",
+        "",
+        md_sweeps,
         "",
         "## Figures",
         "",

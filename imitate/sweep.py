@@ -16,11 +16,13 @@ import dataclasses
 import json
 import math
 import os
+import platform
 import time
 import traceback
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass
+from datetime import UTC, datetime
 from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
@@ -29,6 +31,7 @@ from imitate.runs import (
     ImitateError,
     RunLocked,
     atomic_write_bytes,
+    git_revision,
     read_json,
     run_lock,
     write_json,
@@ -272,16 +275,26 @@ def sweep(
     force: bool = False,
     report: Callable[[str], None] = print,
     backend: str = "gymnasium",
+    invocation: dict[str, Any] | None = None,
 ) -> dict[str, int]:
-    """Run the whole pipeline for the grid; returns counts of done / failed / locked jobs."""
+    """Run the whole pipeline for the grid; returns counts of done / failed / locked jobs.
+
+    Each call also keeps a record of itself (``SweepRecord``: when, at which revision, with
+    which options, what it did), rewritten after every finished job.
+    """
     runs = grid(tasks, algos, preset, seeds, backend)
     counts = {"done": 0, "failed": 0, "locked": 0, "skipped": 0}
     t0 = time.monotonic()
     steps_done = [0]
+    root = "runs" if preset == "paper" else f"runs-{preset}"
+    record = SweepRecord(results / root, {
+        "tasks": tasks, "algos": algos, "preset": preset, "seeds": seeds, "force": force,
+        "backend": backend, **(invocation or {})})  # fmt: skip
 
     def done(res: dict[str, Any]) -> None:
         job, st = res["job"], res["status"]
         counts[st] += 1
+        record.update(counts, steps_done[0] + (job.env_steps if st == "done" else 0))
         if st == "done":
             steps_done[0] += job.env_steps
             msg = f"{res['mean']:.2f} +/- {res['std']:.2f}"
@@ -303,20 +316,57 @@ def sweep(
     total = len(todo_experts) + len(todo_runs)
     report(f"{len(runs)} runs in the grid: {counts['skipped']} done, {len(todo_runs)} to run; "
            f"{len(todo_experts)} experts to train")  # fmt: skip
-    if todo_experts:
-        executor(todo_experts, results, False, done)
-    ready = set()
-    for t in tasks:
-        if status(expert_job(t, preset), results) == "done":
-            try:
-                ensure_dataset(t, results, backend)
-                ready.add(t)
-            except ImitateError as e:
-                report(f"dataset {t}: FAILED: {e}")
-    blocked = [j for j in todo_runs if j.task not in ready]
-    counts["failed"] += len(blocked)
-    executor([j for j in todo_runs if j.task in ready], results, force, done)
+    record.update(counts, 0)
+    try:
+        if todo_experts:
+            executor(todo_experts, results, False, done)
+        ready = set()
+        for t in tasks:
+            if status(expert_job(t, preset), results) == "done":
+                try:
+                    ensure_dataset(t, results, backend)
+                    ready.add(t)
+                except ImitateError as e:
+                    report(f"dataset {t}: FAILED: {e}")
+        blocked = [j for j in todo_runs if j.task not in ready]
+        counts["failed"] += len(blocked)
+        executor([j for j in todo_runs if j.task in ready], results, force, done)
+    except BaseException:
+        record.update(counts, steps_done[0], "interrupted")
+        raise
+    record.update(counts, steps_done[0], "finished")
     return counts
+
+
+class SweepRecord:
+    """``ROOT/sweeps/START-PID.json``: one sweep invocation, rewritten as it goes.
+
+    Start and last-update times (UTC), wall seconds, git revision, host, the options, the job
+    counts and the nominal env steps of the runs it finished; ``status`` is ``running`` until
+    it ends (``finished`` or ``interrupted``), so a killed sweep still leaves its last update.
+    These files are where a block's wall time is read from (``imitate report``).
+    """
+
+    def __init__(self, root: Path, options: dict[str, Any]):
+        """Name the record after the start time and process id."""
+        self.t0, self.start = time.monotonic(), datetime.now(UTC)
+        self.revision = git_revision()
+        stamp = self.start.strftime("%Y%m%dT%H%M%S.%fZ")
+        self.path = root / "sweeps" / f"{stamp}-{os.getpid()}.json"
+        self.options = options
+
+    def update(self, counts: dict[str, int], env_steps: int, state: str = "running") -> None:
+        """Rewrite the record with the current counts (never fails the sweep)."""
+        try:
+            write_json(self.path, {
+                "started": self.start.isoformat(timespec="seconds"),
+                "updated": datetime.now(UTC).isoformat(timespec="seconds"),
+                "wall_s": round(time.monotonic() - self.t0, 1),
+                "status": state, "git_revision": self.revision, "host": platform.node(),
+                "cpus": os.cpu_count(), "options": self.options, "counts": dict(counts),
+                "env_steps_done": env_steps})  # fmt: skip
+        except OSError:
+            pass  # the record is informational; the runs' own files are what count
 
 
 def dry_run(

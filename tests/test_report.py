@@ -178,3 +178,21 @@ def test_cost_table_projects_each_paper_block_from_measured_runs(tmp_path):
     assert cost.loc[("cartpole", "FEM")].block_core_h == "not measured"
     assert cost.loc[("cartpole", "expert")].env_steps_per_s == 50_000
     assert cost.loc[("humanoid", "GAIL")].grid_runs == 3
+
+
+def test_sweeps_table_counts_overlapping_sweeps_once(tmp_path):
+    d = tmp_path / "runs" / "sweeps"
+    d.mkdir(parents=True)
+    spans = [("2026-01-01T10:00:00+00:00", "2026-01-01T11:00:00+00:00"),
+             ("2026-01-01T10:30:00+00:00", "2026-01-01T12:00:00+00:00"),  # overlaps the first
+             ("2026-01-02T10:00:00+00:00", "2026-01-02T10:30:00+00:00")]  # fmt: skip
+    for i, (a, b) in enumerate(spans):
+        (d / f"{i}.json").write_text(json.dumps({
+            "started": a, "updated": b, "wall_s": 3600.0, "status": "finished",
+            "git_revision": "abc", "options": {"tasks": ["cartpole"], "jobs": 1},
+            "counts": {"done": 3, "failed": 0}}))  # fmt: skip
+    (d / "broken.json").write_text("{")
+    table, wall_s = report.sweeps_table(tmp_path)
+    assert len(table) == 3 and wall_s == 2.5 * 3600  # 10:00-12:00 and 10:00-10:30
+    empty, none = report.sweeps_table(tmp_path / "nowhere")
+    assert empty.empty and none == 0.0

@@ -100,6 +100,23 @@ def test_failed_run_does_not_stop_the_sweep_and_is_retried(tmp_path, cartpole_re
                          sweep.local_executor(1), report=lines.append)  # fmt: skip
     assert counts == {"done": 2, "failed": 0, "locked": 0, "skipped": 6}
     assert not failed.exists()
+    records = [json.loads(p.read_text()) for p in sorted((results / "runs-smoke/sweeps").iterdir())]
+    assert [r["status"] for r in records] == ["finished", "finished"]
+    assert [r["counts"]["failed"] for r in records] == [2, 0]
+    assert records[1]["counts"]["done"] == 2 and records[1]["options"]["preset"] == "smoke"
+    assert {"started", "updated", "wall_s", "git_revision", "host"} <= set(records[0])
+
+
+def test_an_interrupted_sweep_leaves_its_record(tmp_path, cartpole_results):
+    results = _setup(tmp_path / "r", cartpole_results)
+
+    def executor(jobs, results, force, done):
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        sweep.sweep(["cartpole"], ["gail"], "smoke", results, executor, report=lambda _: None)
+    (record,) = (results / "runs-smoke/sweeps").iterdir()
+    assert json.loads(record.read_text())["status"] == "interrupted"
 
 
 def test_two_concurrent_sweeps_never_duplicate_a_run(tmp_path, cartpole_results):
