@@ -151,6 +151,7 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=Path("results/benchmarks/throughput.md"))
     args = parser.parse_args()
     torch.set_num_threads(1)
+    revision, versions = git_revision(), package_versions()  # of the code that runs, not later
     reps = 1 if args.quick else args.repeats
     backends = ["gymnasium"] + (["envpool"] if have("envpool") else [])
     cols = ["task", "backend", "env-only", "sampling", "sampling/env-only", "TRPO e2e",
@@ -183,12 +184,15 @@ def main() -> None:
         f"Command: `python benchmarks/throughput.py{' --quick' if args.quick else ''} "
         f"--tasks {args.tasks} --repeats {reps}`; medians of {reps} run(s).",
         f"Machine: {machine()}.",
-        f"Versions: {package_versions()}; git revision {git_revision()}.",
+        f"Versions: {versions}; git revision {revision}.",
         "Batches: the paper's pairs per iteration (Table 2)"
         + (" divided by 5 (--quick)" if args.quick else "")
-        + "; 100-100 tanh policy and value nets; 16 envs per policy forward (EnvPool on classic "
-        "control: 32). SB3-contrib: "
-        "default TRPO and MlpPolicy, n_steps 2048 per env, on the same env id and cap.",
+        + "; 100-100 tanh policy and value nets; one policy forward per step for all envs: 16 "
+        "Gymnasium envs, and an EnvPool pool of 16-64 envs sized from the last batch's mean "
+        "episode length (32 for the first batch on classic control). EnvPool env-only is its "
+        "public `step` on 16 envs; imitate's sampler calls its C++ send/recv directly. "
+        "SB3-contrib: default TRPO and MlpPolicy, n_steps 2048 per env, on the same env id "
+        "and cap.",
         "",
         "| " + " | ".join(cols) + " |",
         "|" + "---|" * len(cols),
