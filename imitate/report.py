@@ -97,6 +97,10 @@ def table1(results: Path) -> pd.DataFrame:
     for name, t in TASKS.items():
         path = results / "data" / name / "table1.json"
         ours = json.loads(path.read_text()) if path.exists() else None
+        # A task without a dataset yet may have its random policy scored on its own
+        # (``imitate evaluate TASK --random --json data/TASK/random.json``).
+        rand_path = results / "data" / name / "random.json"
+        rand = json.loads(rand_path.read_text()) if not ours and rand_path.exists() else None
         row: dict[str, Any] = {
             "task": name,
             "env": f"{t.env_id} ({t.paper_env_id})",
@@ -105,9 +109,10 @@ def table1(results: Path) -> pd.DataFrame:
         }
         for who in ("random", "expert"):
             p = paper.loc[(name, who)]
-            row[f"{who} (ours)"] = _pm(ours[who]["mean"], ours[who]["std"]) if ours else "not run"
+            mine = ours[who] if ours else (rand if who == "random" else None)
+            row[f"{who} (ours)"] = _pm(mine["mean"], mine["std"]) if mine else "not run"
             row[f"{who} (paper)"] = _pm(p["mean"], p["std"])
-            row[f"{who}_mean"] = ours[who]["mean"] if ours else np.nan
+            row[f"{who}_mean"] = mine["mean"] if mine else np.nan
         # Issue 8's check: (our expert - our random) / (paper expert - paper random).
         span = paper.loc[(name, "expert")]["mean"] - paper.loc[(name, "random")]["mean"]
         scaled = (row["expert_mean"] - row["random_mean"]) / span

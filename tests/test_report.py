@@ -196,3 +196,13 @@ def test_sweeps_table_counts_overlapping_sweeps_once(tmp_path):
     assert len(table) == 3 and wall_s == 2.5 * 3600  # 10:00-12:00 and 10:00-10:30
     empty, none = report.sweeps_table(tmp_path / "nowhere")
     assert empty.empty and none == 0.0
+
+
+def test_table1_takes_random_scores_of_tasks_without_a_dataset(tmp_path):
+    (tmp_path / "data" / "ant").mkdir(parents=True)
+    (tmp_path / "data" / "ant" / "random.json").write_text(
+        json.dumps({"policy": "random", "mean": -60.0, "std": 30.0, "episodes": 50})
+    )
+    row = report.table1(tmp_path).set_index("task").loc["ant"]
+    assert row["random (ours)"] == "-60.00 ± 30.00" and row["expert (ours)"] == "not run"
+    assert row["expert scaled (ours vs paper)"] == "not run"
