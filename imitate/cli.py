@@ -145,7 +145,7 @@ def evaluate_cmd(
 
     from imitate.expert import evaluation, load_policy
     from imitate.rollout import evaluate, make_sampler
-    from imitate.runs import write_json
+    from imitate.runs import provenance, write_json
 
     torch.set_num_threads(1)
     sampler = make_sampler(t, backend=backend)
@@ -159,7 +159,7 @@ def evaluate_cmd(
     record = evaluation(ev.returns, ev.lengths, policy=what, stochastic=stochastic, seed=seed,
                         backend=backend)  # fmt: skip
     if json_out is not None:
-        write_json(json_out, record)
+        write_json(json_out, {**record, "task": task, **provenance()})
     typer.echo(json.dumps({k: record[k] for k in ("policy", "mean", "std", "episodes")}))
 
 

@@ -66,6 +66,12 @@ def test_evaluate_random_and_missing_policy(tmp_path):
     assert result.exit_code == 0
     assert json.loads(result.output)["mean"] == -200.0
     _fails(["evaluate", "cartpole", "--results", str(tmp_path)], "missing file")
+    out = tmp_path / "data/mountaincar/random.json"  # what Table 1 reads before a dataset exists
+    args = ["evaluate", "mountaincar", "--random", "--episodes", "3", "--json", str(out)]
+    assert runner.invoke(app, args).exit_code == 0
+    record = json.loads(out.read_text())
+    assert record["task"] == "mountaincar" and record["policy"] == "random"
+    assert record["returns"] == [-200.0] * 3 and {"git_revision", "versions"} <= set(record)
 
 
 def test_train_then_evaluate(tmp_path):
