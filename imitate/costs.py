@@ -119,6 +119,9 @@ class GAILCost:
         # Discrete actions: obs in, one logit per action out; continuous: (obs, act) in.
         in_dim = obs_dim if discrete else obs_dim + act_dim
         self.inputnorm = Standardizer(in_dim)
+        # Ho's imitate_mj.py:221 first feeds the expert pairs to the input norm (SPEC.md 4);
+        # every update then adds the policy batch and the resampled expert batch.
+        self.inputnorm.update(self._inputs(expert_obs, expert_acts))
         self.net = mlp(in_dim, hidden, act_dim if discrete else 1)
         self.opt = torch.optim.Adam(self.net.parameters(), lr=lr, betas=(0.9, 0.999), eps=1e-8)
 

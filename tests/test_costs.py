@@ -129,3 +129,15 @@ def test_cost_state_round_trip():
     b.load_state_dict(a.state_dict())
     np.testing.assert_array_equal(a.reward(batch), b.reward(batch))
     assert a.update(batch, np.random.default_rng(2)) == b.update(batch, np.random.default_rng(2))
+
+
+@pytest.mark.parametrize("discrete", [False, True])
+def test_discriminator_input_norm_starts_from_the_expert_pairs(discrete):
+    rng = np.random.default_rng(0)
+    ex_obs = rng.standard_normal((50, 3)) * 2 + 5
+    ex_acts = rng.integers(0, 2, 50) if discrete else rng.standard_normal((50, 2)) - 3
+    cost = GAILCost(ex_obs, ex_acts, 3, 2, discrete, False)
+    x = ex_obs if discrete else np.concatenate([ex_obs, ex_acts], axis=1)
+    assert cost.inputnorm.count.item() == 50  # SPEC.md section 4, imitate_mj.py:221
+    np.testing.assert_allclose(cost.inputnorm.mean.numpy(), x.mean(0), rtol=1e-12)
+    np.testing.assert_allclose(cost.inputnorm.std.numpy(), x.std(0), rtol=1e-9)
