@@ -154,3 +154,19 @@ def test_ray_executor_matches_local(tmp_path, cartpole_results):
     for p in local.rglob("runs-smoke/**/progress.csv"):
         assert (remote / p.relative_to(local)).read_text() == p.read_text()
         assert (remote / p.relative_to(local)).with_name("policy.pt").exists()
+
+
+def test_sigterm_stops_a_sweep_like_ctrl_c_and_the_rerun_completes(tmp_path, cartpole_results):
+    out = _setup(tmp_path / "r", cartpole_results)
+    cmd = [*CMD, "--results", str(out), "--jobs", "1"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and len(list(out.rglob("runs-smoke/**/eval.json"))) < 2:
+        time.sleep(0.02)
+    proc.terminate()
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130 and "Traceback" not in err, err
+    (record,) = (out / "runs-smoke/sweeps").iterdir()
+    assert json.loads(record.read_text())["status"] == "interrupted"
+    subprocess.run(cmd, check=True, capture_output=True)
+    assert len(_evals(out)) == 8 and not list(out.rglob("*.tmp"))
