@@ -21,7 +21,7 @@ import numpy as np
 import pandas as pd
 
 from imitate.runs import atomic_write_bytes, git_revision
-from imitate.tasks import TASKS
+from imitate.tasks import ALGOS, TASKS, table3_variants
 
 RUN_KEYS = ("task", "algo", "trajectories", "seed", "causal_entropy")
 ALGO_NAMES = {"bc": "BC", "fem": "FEM", "gtal": "GTAL", "gail": "GAIL"}
@@ -129,8 +129,6 @@ def cost_table(results: Path, runs: pd.DataFrame) -> pd.DataFrame:
     grid's number of runs, and the projected core-hours (runs x mean seconds).  Blocks with no
     measured run say "not measured" rather than borrow another task's rate.
     """
-    from imitate.sweep import grid  # plain Python: no torch
-
     rows: list[dict[str, Any]] = []
 
     def add(task: str, what: str, n_grid: int, secs: pd.Series, steps: pd.Series) -> None:
@@ -147,10 +145,11 @@ def cost_table(results: Path, runs: pd.DataFrame) -> pd.DataFrame:
         expert = _expert_cost(results / "experts" / name)
         if expert:
             add(name, "expert", 1, pd.Series([expert[0]]), pd.Series([expert[1]]))
-        jobs = grid([name], ["bc", "fem", "gtal", "gail"], "paper")
+        variants = table3_variants(name, ALGOS)
         mine = runs[(runs.task == name) & (runs.wall_s > 0)]
-        for algo in ("bc", "fem", "gtal", "gail"):
-            n_grid = sum(j.algo == algo for j in jobs)
+        for algo in ALGOS:
+            # the paper grid: every dataset size x the appendix's runs, per variant
+            n_grid = sum(a == algo for a, _ in variants) * len(t.dataset_sizes) * t.seeds
             if not n_grid:
                 continue
             full = (mine.algo == algo) & (
@@ -349,7 +348,9 @@ def _save(fig: Any, out: Path, name: str) -> list[Path]:
         # A unique temp name: two sweeps finishing together may both write the report.
         fd, tmp = tempfile.mkstemp(dir=out, prefix=f".{name}.", suffix=f".{ext}.tmp")
         os.close(fd)
-        fig.savefig(tmp, format=ext, dpi=110, bbox_inches="tight")
+        # No creation date in the PDF: an unchanged figure rewrites the same bytes.
+        meta = {"CreationDate": None} if ext == "pdf" else {}
+        fig.savefig(tmp, format=ext, dpi=110, bbox_inches="tight", metadata=meta)
         os.replace(tmp, out / f"{name}.{ext}")
         paths.append(out / f"{name}.{ext}")
     return paths

@@ -36,9 +36,15 @@ from imitate.runs import (
     run_lock,
     write_json,
 )
-from imitate.tasks import ALGOS, TASK_GROUPS, TASKS, Task, get_task
+from imitate.tasks import (
+    ALGOS,
+    TASK_GROUPS,
+    TASKS,
+    Task,
+    get_task,
+    table3_variants,
+)
 
-REACHER_LAMBDAS = (0.0, 1e-3, 1e-2)  # Table 3's Reacher block (SPEC.md section 4)
 PRESETS = ("paper", "quick", "smoke")
 QUICK_FRACTION = 5  # quick: 1/5 of Table 2's iterations, 3 seeds
 QUICK_SEEDS = 3
@@ -136,11 +142,7 @@ def grid(
             seeds or {"paper": t.seeds, "quick": min(QUICK_SEEDS, t.seeds), "smoke": 1}[preset]
         )
         sizes = t.dataset_sizes if preset != "smoke" else (t.dataset_sizes[0], t.dataset_sizes[-1])
-        variants = [(a, 0.0) for a in algos]
-        if name == "reacher":  # Table 3's Reacher block: BC and GAIL at three lambdas
-            variants = [(a, lam) for a in algos if a in ("bc", "gail")
-                        for lam in (REACHER_LAMBDAS if a == "gail" else (0.0,))]  # fmt: skip
-        for algo, lam in variants:
+        for algo, lam in table3_variants(name, algos):
             for k in sizes:
                 for s in range(n_seeds):
                     iters, batch = _preset_budget(t, algo, preset)

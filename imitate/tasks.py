@@ -280,6 +280,20 @@ TASKS: dict[str, Task] = {
 }
 
 ALGOS = ("bc", "fem", "gtal", "gail")
+REACHER_LAMBDAS = (0.0, 1e-3, 1e-2)  # Table 3's Reacher block (SPEC.md section 4)
+
+
+def table3_variants(task: str, algos: list[str] | tuple[str, ...]) -> list[tuple[str, float]]:
+    """The (algorithm, causal-entropy weight) pairs of Table 3 for ``task`` among ``algos``.
+
+    Every algorithm at weight 0, except Reacher's block: BC, and GAIL at lambda 0, 1e-3, 1e-2.
+    """
+    if task != "reacher":
+        return [(a, 0.0) for a in algos]
+    return [(a, lam) for a in algos if a in ("bc", "gail")
+            for lam in (REACHER_LAMBDAS if a == "gail" else (0.0,))]  # fmt: skip
+
+
 """The paper's four algorithms (Ho's ``bclone``, ``fem``, ``simplex``, ``ga``)."""
 
 TASK_GROUPS: dict[str, tuple[str, ...]] = {
