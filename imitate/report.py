@@ -508,7 +508,8 @@ def write_report(results: Path, out: Path | None = None, root: str = "runs") -> 
         md_cost,
         "",
         f"`run-all` invocations recorded in `{root}/sweeps/` (wall time, overlaps counted "
-        f"once: {sweep_s / 3600:.2f} h):",
+        f"once: {sweep_s / 3600:.2f} h; `running` means still running, or ended without a "
+        "chance to say so, e.g. by SIGKILL, and then its span ends at its last update):",
         "",
         md_sweeps,
         "",
