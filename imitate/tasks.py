@@ -237,8 +237,14 @@ TASKS: dict[str, Task] = {
             obs_dim=17,
             paper_obs_dim=17,
             act_dim=6,
-            notes=(_V5, _LOCO_EXPERT),
-            **_LOCO,
+            notes=(
+                _V5,
+                _LOCO_EXPERT,
+                "expert trained 1001 iterations: at 501 its curve was still climbing and its "
+                "dataset scored 0.824 of the paper's expert (issue 8)",
+            ),
+            # Raised from 501 because the learning curve was still climbing (issue 8).
+            **{**_LOCO, "expert_iters": 1001},
         ),
         Task(
             name="ant",
@@ -266,20 +272,23 @@ TASKS: dict[str, Task] = {
                 "imitation_iters": 1501,
                 "paper_iters": 1500,
                 "seeds": 1,
-                # The paper's snapshot is iter 1940; its training args are UNCONFIRMED.
-                "expert_iters": 1941,
+                # The paper's snapshot is iter 1940 (its training args are UNCONFIRMED); 1941
+                # iterations would take about 14.5 core-hours here, so we train 401 (20M
+                # steps, the issue's minimum) and raise it while the curve climbs (issue 8).
+                "expert_iters": 401,
             },
             notes=(
                 _V5,
                 "Humanoid-v5 observation is 348-d (v1: 376-d)",
                 "expert settings UNCONFIRMED in the paper's code (blob missing); we use the "
-                "Ant recipe with 1941 iterations (the paper's snapshot is iteration 1940)",
+                "Ant recipe with 401 iterations (20M steps; the paper's snapshot is iteration "
+                "1940, about 14.5 core-hours on our 2-core machine)",
             ),
         ),
     ]
 }
 
-ALGOS = ("bc", "fem", "gtal", "gail")
+ALGOS = ("bc", "fem", "gtal", "gail")  # Ho's bclone, fem, simplex, ga
 REACHER_LAMBDAS = (0.0, 1e-3, 1e-2)  # Table 3's Reacher block (SPEC.md section 4)
 
 
@@ -293,8 +302,6 @@ def table3_variants(task: str, algos: list[str] | tuple[str, ...]) -> list[tuple
     return [(a, lam) for a in algos if a in ("bc", "gail")
             for lam in (REACHER_LAMBDAS if a == "gail" else (0.0,))]  # fmt: skip
 
-
-"""The paper's four algorithms (Ho's ``bclone``, ``fem``, ``simplex``, ``ga``)."""
 
 TASK_GROUPS: dict[str, tuple[str, ...]] = {
     "classic": ("cartpole", "acrobot", "mountaincar"),
