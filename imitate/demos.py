@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import hashlib
 import io
+import sys
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -154,6 +155,16 @@ def load_demos(results: Path, task: Task, k: int) -> Demos:
     return subsample(data, k, task.subsample_every)
 
 
+def dataset_sha256(data: Dataset) -> str:
+    """Content hash of a dataset's arrays (not of its ``.npz``, whose zip entries carry times)."""
+    h = hashlib.sha256()
+    for name in ARRAYS:
+        arr = np.ascontiguousarray(getattr(data, name))
+        h.update(f"{name}:{arr.dtype.str}:{arr.shape};".encode())
+        h.update(arr.tobytes())
+    return h.hexdigest()
+
+
 def file_sha256(path: Path) -> str:
     """Content hash of a file."""
     return hashlib.sha256(path.read_bytes()).hexdigest()
@@ -179,15 +190,18 @@ def sample_data(
     ensure_writable(out)
     meta_path, demos_path = out / "meta.json", out / "demos.npz"
     digest = file_sha256(expert)
-    if not force and meta_path.exists() and demos_path.exists():
-        meta = read_json(meta_path)
-        if (meta.get("expert_sha256"), meta.get("seed"), meta.get("trajectories")) == (
-            digest,
-            seed,
-            n,
-        ):
-            load_dataset(demos_path, task)  # still valid?
-            return meta
+    try:
+        old = read_json(meta_path) if meta_path.exists() else {}
+    except ImitateError:  # a corrupt meta.json is rewritten below, with the data it describes
+        old = {}
+    same_recipe = (old.get("expert_sha256"), old.get("seed"), old.get("trajectories")) == (
+        digest,
+        seed,
+        n,
+    )
+    if not force and same_recipe and demos_path.exists():
+        load_dataset(demos_path, task)  # still valid?
+        return old
     clean_stale_tmp(out)
     sampler = make_sampler(task, backend=backend)
     # The stochastic expert (deterministic_expert: false, SPEC.md section 1.2).
@@ -208,6 +222,7 @@ def sample_data(
         "backend": backend,
         "trajectories": n,
         "pairs": int(data.lengths.sum()),
+        "demos_sha256": dataset_sha256(data),
         "return_mean": float(returns.mean()),
         "return_std": float(returns.std()),
         "pairs_per_size": {str(k): len(subsample(data, k, task.subsample_every).obs)
@@ -224,5 +239,12 @@ def sample_data(
         "random": {"mean": float(rand.returns.mean()), "std": float(rand.returns.std()),
                    "episodes": RANDOM_EPISODES, "returns": rand.returns.tolist()},
     })  # fmt: skip
+    if same_recipe and old.get("demos_sha256") not in (None, meta["demos_sha256"]):
+        # A dataset regenerated from the committed expert (one too large to commit, e.g.
+        # Humanoid's) on another machine: MuJoCo and torch may round differently there.
+        meta["recorded_demos_sha256"] = old["demos_sha256"]
+        print(f"note: the regenerated {task.name} dataset differs from the one recorded in "
+              f"{meta_path} (other hardware rounds differently); its meta.json keeps both "
+              "hashes", file=sys.stderr)  # fmt: skip
     write_json(meta_path, meta)
     return meta

@@ -8,7 +8,9 @@ from typer.testing import CliRunner
 
 from imitate.cli import app
 from imitate.demos import (
+    ARRAYS,
     Dataset,
+    dataset_sha256,
     load_dataset,
     load_demos,
     sample_data,
@@ -103,6 +105,39 @@ def test_sample_data_writes_dataset_meta_and_table1(cartpole_results):
     assert t1["expert"]["mean"] == pytest.approx(data.returns.mean())
     assert t1["random"]["episodes"] == 50 and len(t1["random"]["returns"]) == 50
     assert 10 < t1["random"]["mean"] < 40  # the paper: 18.64 +/- 7.45
+
+
+def test_a_missing_dataset_is_regenerated_bit_for_bit(cartpole_results, tmp_path, capsys):
+    # Humanoid's dataset is too large to commit: run-all regenerates it from the expert.
+    import shutil
+
+    from imitate.sweep import ensure_dataset
+
+    results = tmp_path / "r"
+    shutil.copytree(cartpole_results, results)
+    out = results / "data/cartpole"
+    before = load_dataset(out / "demos.npz", TASKS["cartpole"])
+    meta = json.loads((out / "meta.json").read_text())
+    assert meta["demos_sha256"] == dataset_sha256(before)
+    (out / "demos.npz").unlink()
+    ensure_dataset("cartpole", results)
+    after = load_dataset(out / "demos.npz", TASKS["cartpole"])
+    assert all(np.array_equal(getattr(before, a), getattr(after, a)) for a in ARRAYS)
+    regen = json.loads((out / "meta.json").read_text())
+    assert regen["demos_sha256"] == meta["demos_sha256"] and "recorded_demos_sha256" not in regen
+    assert capsys.readouterr().err == ""
+    # Recorded from other data (another machine): kept beside the new hash, with a note.
+    (out / "meta.json").write_text(json.dumps({**regen, "demos_sha256": "0" * 64}))
+    (out / "demos.npz").unlink()
+    ensure_dataset("cartpole", results)
+    regen = json.loads((out / "meta.json").read_text())
+    assert regen["recorded_demos_sha256"] == "0" * 64
+    assert regen["demos_sha256"] == meta["demos_sha256"]
+    assert "regenerated cartpole dataset differs" in capsys.readouterr().err
+    # A corrupt meta.json is rewritten, not a dead end.
+    (out / "meta.json").write_text("{not json")
+    sample_data(TASKS["cartpole"], results, trajectories=10, seed=0)
+    assert json.loads((out / "meta.json").read_text())["demos_sha256"] == meta["demos_sha256"]
 
 
 def test_same_pairs_for_any_run_seed_and_repeated_loads(cartpole_results):
