@@ -9,6 +9,7 @@ cells not run say so, and are never shown as zero.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import tempfile
@@ -117,8 +118,46 @@ def table1(results: Path) -> pd.DataFrame:
         span = paper.loc[(name, "expert")]["mean"] - paper.loc[(name, "random")]["mean"]
         scaled = (row["expert_mean"] - row["random_mean"]) / span
         row["expert scaled (ours vs paper)"] = "not run" if np.isnan(scaled) else f"{scaled:.3f}"
+        training, stale = _expert_training(results, name)
+        row["expert training (ours)"] = training
+        if ours and stale:
+            row["expert (ours)"] += " (dataset of an earlier expert)"
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+def _expert_training(results: Path, task: str) -> tuple[str, bool]:
+    """How far the task's expert was trained, and whether its dataset came from another one.
+
+    A dataset is stale when ``meta.json`` names an expert hash other than the current
+    ``policy.pt`` (e.g. a budget was raised and the expert retrained, but not yet resampled).
+    """
+    d = results / "experts" / task
+    try:
+        progress = pd.read_csv(d / "progress.csv")
+        it, steps = len(progress), float(progress.env_steps.iloc[-1])
+    except (OSError, ValueError, AttributeError, IndexError, pd.errors.EmptyDataError):
+        return "not run", False
+    try:
+        target = int(json.loads((d / "config.json").read_text())["trpo"]["iterations"])
+    except (OSError, ValueError, KeyError, TypeError):
+        target = it
+    if (d / "eval.json").exists():
+        text = f"{steps / 1e6:.1f}M steps ({it} iterations)"
+        if TASKS[task].expert_iters > it:  # the registry's budget was raised since
+            text += f"; the registry now asks for {TASKS[task].expert_iters}"
+    else:
+        text = f"in training: {steps / 1e6:.1f}M steps ({it} of {target} iterations)"
+    stale = False
+    meta = results / "data" / task / "meta.json"
+    if (d / "policy.pt").exists() and meta.exists():
+        try:
+            recorded = json.loads(meta.read_text()).get("expert_sha256")
+        except ValueError:
+            recorded = None
+        digest = hashlib.sha256((d / "policy.pt").read_bytes()).hexdigest()
+        stale = recorded is not None and recorded != digest
+    return text, stale
 
 
 def cost_table(results: Path, runs: pd.DataFrame) -> pd.DataFrame:
@@ -484,6 +523,10 @@ def write_report(results: Path, out: Path | None = None, root: str = "runs") -> 
         "with fewer runs or a smaller budget than the paper.",
         "",
         "## Table 1: environments, random and expert performance",
+        "",
+        "As in the paper, the expert column is the return of the stored dataset's trajectories "
+        "(the stochastic expert); 'expert scaled' is (ours - our random) / (paper expert - "
+        "paper random), and 'expert training' is how long our expert trained.",
         "",
         md1,
         "",

@@ -206,3 +206,41 @@ def test_table1_takes_random_scores_of_tasks_without_a_dataset(tmp_path):
     row = report.table1(tmp_path).set_index("task").loc["ant"]
     assert row["random (ours)"] == "-60.00 ± 30.00" and row["expert (ours)"] == "not run"
     assert row["expert scaled (ours vs paper)"] == "not run"
+
+
+def _expert(results: Path, task: str, iters: int, done: bool, policy: bytes = b"w1") -> Path:
+    d = results / "experts" / task
+    d.mkdir(parents=True, exist_ok=True)
+    rows = "".join(f"{i},{50000 * (i + 1)}\n" for i in range(iters))
+    (d / "progress.csv").write_text("iter,env_steps\n" + rows)
+    (d / "config.json").write_text(json.dumps({"trpo": {"iterations": 501}}))
+    (d / "policy.pt").write_bytes(policy)
+    if done:
+        (d / "eval.json").write_text('{"returns": [1.0]}')
+    return d
+
+
+def test_table1_says_how_far_each_expert_trained_and_flags_stale_datasets(tmp_path):
+    import hashlib
+
+    _expert(tmp_path, "ant", 276, done=False)
+    _expert(tmp_path, "hopper", 501, done=True)
+    walker = _expert(tmp_path, "walker", 501, done=True)  # the registry now asks for 1001
+    for task, sha in (("hopper", hashlib.sha256(b"w1").hexdigest()), ("walker", "f" * 64)):
+        data = tmp_path / "data" / task
+        data.mkdir(parents=True)
+        (data / "meta.json").write_text(json.dumps({"expert_sha256": sha}))
+        t1 = {"expert": {"mean": 3000.0, "std": 1.0}, "random": {"mean": 10.0, "std": 1.0}}
+        (data / "table1.json").write_text(json.dumps(t1))
+    t1 = report.table1(tmp_path).set_index("task")
+    col = t1["expert training (ours)"]
+    assert col["ant"] == "in training: 13.8M steps (276 of 501 iterations)"
+    assert col["hopper"] == "25.1M steps (501 iterations)"
+    assert col["walker"] == "25.1M steps (501 iterations); the registry now asks for 1001"
+    assert col["cartpole"] == "not run"
+    assert t1.loc["hopper", "expert (ours)"] == "3000.00 ± 1.00"
+    assert t1.loc["walker", "expert (ours)"] == "3000.00 ± 1.00 (dataset of an earlier expert)"
+    (walker / "progress.csv").write_text("garbage\n")
+    assert report.table1(tmp_path).set_index("task").loc["walker", "expert training (ours)"] == (
+        "not run"
+    )
