@@ -479,15 +479,30 @@ def _learning_curves(runs: pd.DataFrame, out: Path, plt: Any) -> list[Path]:
 
 
 def _expert_curves(results: Path, out: Path, plt: Any) -> list[Path]:
+    """Each expert's training curve, with the paper's expert and random returns (Table 1)."""
     tasks = [t for t in TASKS if (results / "experts" / t / "progress.csv").exists()]
     if not tasks:
         return []
-    fig, axes = plt.subplots(1, len(tasks), figsize=(3.2 * len(tasks), 3), squeeze=False)
-    for ax, task in zip(axes[0], tasks, strict=True):
-        p = pd.read_csv(results / "experts" / task / "progress.csv")
-        ax.plot(p.env_steps / 1e6, p.return_mean, lw=1)
+    paper = paper_results()
+    ref = paper[paper.source == "Table 1"].set_index(["task", "algo"])["mean"]
+    cols = min(3, len(tasks))
+    rows = -(-len(tasks) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(4 * cols, 3 * rows), squeeze=False)
+    for ax, task in zip(axes.flat, tasks, strict=False):
+        try:
+            p = pd.read_csv(results / "experts" / task / "progress.csv")
+            ax.plot(p.env_steps / 1e6, p.return_mean, lw=1, label="ours (training batch)")
+        except (ValueError, AttributeError, pd.errors.EmptyDataError):
+            ax.text(0.5, 0.5, "unreadable progress.csv", ha="center", transform=ax.transAxes)
+        for who, style in (("expert", "--"), ("random", ":")):
+            ax.axhline(ref[(task, who)], color="k", ls=style, lw=0.8, label=f"paper {who}")
         ax.set(title=f"{task} expert", xlabel="env steps (M)")
-    axes[0][0].set_ylabel("true return (training batch)")
+    for ax in axes.flat[len(tasks) :]:
+        ax.axis("off")
+    for ax in axes[:, 0]:
+        ax.set_ylabel("true return")
+    axes[0][0].legend(fontsize=7)
+    fig.tight_layout()
     paths = _save(fig, out, "experts")
     plt.close(fig)
     return paths

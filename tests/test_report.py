@@ -244,3 +244,18 @@ def test_table1_says_how_far_each_expert_trained_and_flags_stale_datasets(tmp_pa
     assert report.table1(tmp_path).set_index("task").loc["walker", "expert training (ours)"] == (
         "not run"
     )
+
+
+def test_expert_curves_figure_survives_an_unreadable_progress_file(tmp_path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    good = _expert(tmp_path, "hopper", 3, done=True)
+    (good / "progress.csv").write_text("iter,env_steps,return_mean\n0,5,1.0\n1,10,2.0\n")
+    (_expert(tmp_path, "ant", 3, done=False) / "progress.csv").write_text("")
+    (tmp_path / "out").mkdir()
+    paths = report._expert_curves(tmp_path, tmp_path / "out", plt)
+    assert [p.name for p in paths] == ["experts.png", "experts.pdf"]
+    assert paths[0].stat().st_size > 1000
