@@ -113,7 +113,12 @@ def data_dir(results: Path, task: str) -> Path:
 
 
 def save_dataset(path: Path, data: Dataset) -> None:
-    """Atomically write ``data`` as a compressed ``.npz`` (plus the task name)."""
+    """Atomically write ``data`` as a compressed ``.npz`` (plus the task name).
+
+    numpy stamps every zip entry 1980-01-01, so the file's bytes (and the ``dataset.sha256``
+    each run records) depend on the data alone: a dataset regenerated from the committed expert
+    (Humanoid's) matches the runs made on the original (tested).
+    """
     buf = io.BytesIO()
     np.savez_compressed(buf, task=np.array(data.task), **{a: getattr(data, a) for a in ARRAYS})
     atomic_write_bytes(path, buf.getvalue())
@@ -156,7 +161,7 @@ def load_demos(results: Path, task: Task, k: int) -> Demos:
 
 
 def dataset_sha256(data: Dataset) -> str:
-    """Content hash of a dataset's arrays (not of its ``.npz``, whose zip entries carry times)."""
+    """Content hash of a dataset's arrays, whatever zlib compressed its ``.npz`` with."""
     h = hashlib.sha256()
     for name in ARRAYS:
         arr = np.ascontiguousarray(getattr(data, name))

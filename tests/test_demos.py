@@ -11,6 +11,7 @@ from imitate.demos import (
     ARRAYS,
     Dataset,
     dataset_sha256,
+    file_sha256,
     load_dataset,
     load_demos,
     sample_data,
@@ -79,6 +80,21 @@ def test_round_trip_is_bit_identical(tmp_path):
         assert a.dtype == b.dtype and a.tobytes() == b.tobytes(), name
 
 
+def test_same_data_gives_the_same_file_bytes(tmp_path, monkeypatch):
+    # Runs record the dataset file's hash: a regenerated dataset must not differ by timestamps.
+    import time
+
+    data = _hand_dataset([5, 7], obs_dim=4)
+    save_dataset(tmp_path / "a.npz", data)
+    monkeypatch.setattr(time, "time", lambda: 2e9)  # written "years later"
+    monkeypatch.setattr(time, "localtime", lambda *a: (2033, 5, 18, 3, 33, 20, 2, 138, 0))
+    save_dataset(tmp_path / "b.npz", data)
+    assert file_sha256(tmp_path / "a.npz") == file_sha256(tmp_path / "b.npz")
+    other = _hand_dataset([5, 6], obs_dim=4)
+    save_dataset(tmp_path / "c.npz", other)
+    assert file_sha256(tmp_path / "a.npz") != file_sha256(tmp_path / "c.npz")
+
+
 def test_dataset_loads_with_numpy_alone(tmp_path):
     save_dataset(tmp_path / "d.npz", _hand_dataset([5, 7], obs_dim=4))
     z = np.load(tmp_path / "d.npz")
@@ -122,6 +138,9 @@ def test_a_missing_dataset_is_regenerated_bit_for_bit(cartpole_results, tmp_path
     (out / "demos.npz").unlink()
     ensure_dataset("cartpole", results)
     after = load_dataset(out / "demos.npz", TASKS["cartpole"])
+    assert file_sha256(out / "demos.npz") == file_sha256(
+        cartpole_results / "data/cartpole/demos.npz"
+    )
     assert all(np.array_equal(getattr(before, a), getattr(after, a)) for a in ARRAYS)
     regen = json.loads((out / "meta.json").read_text())
     assert regen["demos_sha256"] == meta["demos_sha256"] and "recorded_demos_sha256" not in regen
