@@ -168,18 +168,57 @@ def expert_job(task: str, preset: str, backend: str = "gymnasium") -> Job:
 
 
 def status(job: Job, results: Path) -> str:
-    """``done``, ``failed`` or ``pending`` (``done``: an ``eval.json`` of this job's config)."""
+    """``done``, ``failed`` or ``pending``.
+
+    An expert is done when it has an ``eval.json`` and trained at least the job's iterations
+    (so a raised registry budget resumes it); a run, when its ``eval.json`` is of this job's
+    config and of the dataset now on disk (a resampled dataset reruns its runs).
+    """
     out = job.out_dir(results)
     if job.kind == "expert":
-        return (
-            "done" if (out / "eval.json").exists() and (out / "policy.pt").exists() else "pending"
-        )
-    if (out / "eval.json").exists() and _config_matches(out / "config.json", job):
+        finished = (out / "eval.json").exists() and (out / "policy.pt").exists()
+        return "done" if finished and _expert_budget_met(out, job) else "pending"
+    if (out / "eval.json").exists() and _config_matches(out / "config.json", job, results):
         return "done"
     return "failed" if (out / "failed.json").exists() else "pending"
 
 
-def _config_matches(path: Path, job: Job) -> bool:
+def _expert_budget_met(out: Path, job: Job) -> bool:
+    try:
+        c = json.loads((out / "config.json").read_text())
+        trained = int(c["trpo"]["iterations"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return True  # an expert brought from elsewhere, without our config: take it as it is
+    return trained >= (job.iterations or TASKS[job.task].expert_iters)
+
+
+def recorded_seed(out: Path, default: int) -> int:
+    """The seed an existing run directory was trained with (MountainCar's expert: seed 4)."""
+    try:
+        return int(json.loads((out / "config.json").read_text())["seed"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return default
+
+
+_DIGESTS: dict[tuple[str, int, int], str] = {}
+
+
+def _dataset_digest(results: Path, task: str) -> str | None:
+    """sha256 of the task's ``demos.npz`` (cached by path, size and mtime; None if missing)."""
+    from imitate.demos import data_dir, file_sha256
+
+    path = data_dir(results, task) / "demos.npz"
+    try:
+        st = path.stat()
+    except OSError:
+        return None
+    key = (str(path.resolve()), st.st_size, st.st_mtime_ns)
+    if key not in _DIGESTS:
+        _DIGESTS[key] = file_sha256(path)
+    return _DIGESTS[key]
+
+
+def _config_matches(path: Path, job: Job, results: Path | None = None) -> bool:
     try:
         c = json.loads(path.read_text())
     except (OSError, json.JSONDecodeError):
@@ -188,6 +227,10 @@ def _config_matches(path: Path, job: Job) -> bool:
             "seed": job.seed, "causal_entropy": job.causal_entropy}  # fmt: skip
     if any(c.get(k) != v for k, v in keys.items()):
         return False
+    if results is not None:
+        digest = _dataset_digest(results, job.task)
+        if digest is not None and c.get("dataset", {}).get("sha256") != digest:
+            return False  # trained on a dataset that has since been resampled
     iters, batch = job.budget()
     if job.algo == "bc":
         return c.get("bc", {}).get("steps") == iters
@@ -208,14 +251,15 @@ def execute(job: Job, results: Path, force: bool = False) -> dict[str, Any]:
         if job.kind == "expert":
             from imitate.expert import train_expert
 
-            record = train_expert(get_task(job.task), results, job.seed, job.iterations,
+            seed = recorded_seed(out, job.seed)  # resume an expert at the seed it was made with
+            record = train_expert(get_task(job.task), results, seed, job.iterations,
                                   job.batch_size, backend=job.backend)  # fmt: skip
         else:
             from imitate.imitation import run
 
             stale = (out / "config.json").exists() and not _config_matches(
-                out / "config.json", job
-            )  # a run of another budget in this place: this sweep's budget replaces it
+                out / "config.json", job, results
+            )  # a run of another budget or dataset in this place: this sweep's replaces it
             record = run(get_task(job.task), job.algo, job.trajectories, job.seed, results,
                          job.iterations, job.batch_size, job.causal_entropy, None,
                          force or stale, job.root, job.backend)  # fmt: skip
@@ -234,11 +278,25 @@ def execute(job: Job, results: Path, force: bool = False) -> dict[str, Any]:
 
 
 def ensure_dataset(task: str, results: Path, backend: str = "gymnasium") -> None:
-    """Sample the task's dataset if missing (from its expert)."""
-    from imitate.demos import data_dir, sample_data
+    """Sample the task's dataset from its expert if missing or stale.
 
-    if not (data_dir(results, task) / "demos.npz").exists():
-        sample_data(get_task(task), results, backend=backend)
+    Stale: ``meta.json`` names another expert (one retrained since).  A dataset without
+    ``meta.json`` (brought from elsewhere) is kept as is.
+    """
+    from imitate.demos import data_dir, file_sha256, sample_data
+
+    d = data_dir(results, task)
+    meta: dict[str, Any] = {}
+    if (d / "meta.json").exists():
+        with contextlib.suppress(OSError, json.JSONDecodeError):
+            meta = json.loads((d / "meta.json").read_text())
+    if (d / "demos.npz").exists():
+        expert = results / "experts" / task / "policy.pt"
+        recorded = meta.get("expert_sha256")
+        if recorded is None or not expert.exists() or recorded == file_sha256(expert):
+            return
+    sample_data(get_task(task), results, meta.get("trajectories"), seed=meta.get("seed", 0),
+                backend=backend)  # fmt: skip
 
 
 Executor = Callable[[list[Job], Path, bool, Callable[[dict[str, Any]], None]], None]
@@ -401,9 +459,20 @@ def dry_run(
     for t in tasks:
         ej = expert_job(t, preset)
         if status(ej, results) != "done":
+            left = max(ej.env_steps - _steps_trained(ej.out_dir(results)), 0)  # it resumes
             rows[(t, "expert")] = {"task": t, "algo": "expert", "done": 0, "pending": 1,
-                                   "failed": 0, "env_steps_left": ej.env_steps}  # fmt: skip
+                                   "failed": 0, "env_steps_left": left}  # fmt: skip
     return list(rows.values())
+
+
+def _steps_trained(out: Path) -> int:
+    """Env steps a (partly) trained run has already done, by its ``progress.csv``."""
+    try:
+        with open(out / "progress.csv") as f:
+            header, *rest = f.read().splitlines()
+        return int(rest[-1].split(",")[header.split(",").index("env_steps")]) if rest else 0
+    except (OSError, ValueError, IndexError):
+        return 0
 
 
 def summary(

@@ -170,3 +170,60 @@ def test_sigterm_stops_a_sweep_like_ctrl_c_and_the_rerun_completes(tmp_path, car
     assert json.loads(record.read_text())["status"] == "interrupted"
     subprocess.run(cmd, check=True, capture_output=True)
     assert len(_evals(out)) == 8 and not list(out.rglob("*.tmp"))
+
+
+def _write(path: Path, obj: object) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(obj))
+
+
+def test_an_expert_behind_the_registry_budget_is_pending_and_keeps_its_seed(tmp_path):
+    job = sweep.expert_job("mountaincar", "paper")
+    out = job.out_dir(tmp_path)
+    _write(out / "eval.json", {"returns": [-100.0]})
+    (out / "policy.pt").write_bytes(b"w")
+    assert sweep.status(job, tmp_path) == "done"  # no config.json: an expert from elsewhere
+    _write(out / "config.json", {"seed": 4, "trpo": {"iterations": 51}})
+    assert sweep.status(job, tmp_path) == "pending"  # the registry asks for 101: resume it
+    _write(out / "config.json", {"seed": 4, "trpo": {"iterations": 101}})
+    assert sweep.status(job, tmp_path) == "done"
+    assert sweep.recorded_seed(out, 0) == 4 and sweep.recorded_seed(tmp_path / "none", 0) == 0
+    _write(out / "config.json", {"seed": 4, "trpo": {"iterations": 51}})
+    (out / "progress.csv").write_text("iter,env_steps\n0,5000\n1,255000\n")
+    (row,) = [r for r in sweep.dry_run(["mountaincar"], ["bc"], "paper", tmp_path)
+              if r["algo"] == "expert"]  # fmt: skip
+    assert row["env_steps_left"] == 101 * 5000 - 255000  # only what the resume still has to do
+
+
+def test_runs_on_a_resampled_dataset_are_not_done(tmp_path, cartpole_results):
+    from imitate.demos import file_sha256
+
+    job = sweep.Job("run", "cartpole", "gail", 1, 0, 0.0, 2, 500, "runs-smoke")
+    out = job.out_dir(cartpole_results)
+    digest = file_sha256(cartpole_results / "data/cartpole/demos.npz")
+    config = {"task": "cartpole", "algo": "gail", "trajectories": 1, "seed": 0,
+              "causal_entropy": 0.0, "trpo": {"iterations": 2, "batch_size": 500},
+              "dataset": {"sha256": digest}}  # fmt: skip
+    _write(out / "config.json", config)
+    _write(out / "eval.json", {"mean": 1.0})
+    assert sweep.status(job, cartpole_results) == "done"
+    _write(out / "config.json", {**config, "dataset": {"sha256": "0" * 64}})
+    assert sweep.status(job, cartpole_results) == "pending"
+
+
+def test_a_dataset_from_an_earlier_expert_is_resampled(tmp_path, cartpole_results):
+    from imitate.demos import file_sha256
+
+    data = cartpole_results / "data/cartpole"
+    before = (data / "demos.npz").read_bytes()
+    sweep.ensure_dataset("cartpole", cartpole_results)  # no meta.json: brought from elsewhere
+    assert (data / "demos.npz").read_bytes() == before and not (data / "meta.json").exists()
+    _write(data / "meta.json", {"expert_sha256": "0" * 64, "seed": 0, "trajectories": 3})
+    sweep.ensure_dataset("cartpole", cartpole_results)
+    meta = json.loads((data / "meta.json").read_text())
+    expert = cartpole_results / "experts/cartpole/policy.pt"
+    assert meta["expert_sha256"] == file_sha256(expert) and meta["trajectories"] == 3
+    assert (data / "demos.npz").read_bytes() != before
+    again = (data / "demos.npz").stat().st_mtime_ns
+    sweep.ensure_dataset("cartpole", cartpole_results)  # now current: left alone
+    assert (data / "demos.npz").stat().st_mtime_ns == again
