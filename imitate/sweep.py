@@ -366,8 +366,8 @@ def sweep(
             msg = "running in another sweep"
         rate = steps_done[0] / max(time.monotonic() - t0, 1e-9)
         finished = sum(counts.values()) - skipped_before
-        report(f"[{finished}/{total}] {job.label}: {msg} ({res['wall_s']:.0f}s, "
-               f"{rate:,.0f} env steps/s overall)")  # fmt: skip
+        speed = f", {rate:,.0f} env steps/s overall" if rate > 0 else ""  # BC trains on no env
+        report(f"[{finished}/{total}] {job.label}: {msg} ({res['wall_s']:.0f}s{speed})")
 
     experts = [expert_job(t, preset, backend) for t in tasks]
     todo_experts = [j for j in experts if status(j, results) != "done"]
