@@ -190,6 +190,17 @@ def sample_data_cmd(
         bool, typer.Option(help="Resample even if a matching dataset exists.")
     ] = False,
     backend: BackendOpt = "gymnasium",
+    order: Annotated[
+        str,
+        typer.Option(
+            help="finish: the paper's n + W - 1 trajectories in finishing order; "
+            "start: exactly n, trajectory i the i-th started (unbiased)."
+        ),
+    ] = "finish",
+    workers: Annotated[
+        int | None,
+        typer.Option(help="W, rollouts at once (default: the task's, 7 classic, 4 MuJoCo)."),
+    ] = None,
 ) -> None:
     """Sample TASK's expert dataset (stochastic expert) and the Table 1 figures."""
     t = get_task(task)
@@ -197,9 +208,12 @@ def sample_data_cmd(
     from imitate.demos import data_dir, load_dataset, sample_data, subsample
 
     if not show:
-        meta = sample_data(t, results, trajectories, expert, seed, force, backend)
+        _positive("--workers", workers)
+        meta = sample_data(t, results, trajectories, expert, seed, force, backend, order, workers)
         typer.echo(
-            f"{task}: {meta['trajectories']} trajectories, {meta['pairs']} pairs, expert return "
+            f"{task}: {meta.get('stored', meta['trajectories'])} trajectories "
+            f"({meta['trajectories']} requested, order {meta.get('sampling', {}).get('order')}), "
+            f"{meta['pairs']} pairs, expert return "
             f"{meta['return_mean']:.2f} +/- {meta['return_std']:.2f} -> {data_dir(results, task)}"
         )
     data = load_dataset(data_dir(results, task) / "demos.npz", t)
@@ -280,12 +294,17 @@ def run_all_cmd(
         raise ImitateError(f"unknown executor {executor!r}; choose local or ray")
     if dry_run:
         rows = sweep.dry_run(task_list, algo_list, preset, results, seeds, backend)
-        typer.echo(f"{'task':12} {'algo':14} {'done':>5} {'pending':>8} {'failed':>7} "
-                   f"{'env steps left':>15}")  # fmt: skip
+        typer.echo(f"{'task':12} {'algo':14} {'done':>5} {'stale':>6} {'pending':>8} "
+                   f"{'failed':>7} {'env steps left':>15}  why stale")  # fmt: skip
         for r in rows:
-            typer.echo(f"{r['task']:12} {r['algo']:14} {r['done']:5} {r['pending']:8} "
-                       f"{r['failed']:7} {r['env_steps_left']:15,}")  # fmt: skip
-        typer.echo(f"total env steps left: {sum(r['env_steps_left'] for r in rows):,}")
+            typer.echo(f"{r['task']:12} {r['algo']:14} {r['done']:5} {r['stale']:6} "
+                       f"{r['pending']:8} {r['failed']:7} {r['env_steps_left']:15,}  "
+                       f"{r['why_stale']}".rstrip())  # fmt: skip
+        typer.echo(f"total: {sum(r['done'] for r in rows)} done, "
+                   f"{sum(r['stale'] for r in rows)} stale (rerun), "
+                   f"{sum(r['pending'] for r in rows)} pending, "
+                   f"{sum(r['failed'] for r in rows)} failed; "
+                   f"env steps left: {sum(r['env_steps_left'] for r in rows):,}")  # fmt: skip
         return
     run_jobs = jobs or os.cpu_count() or 1
     ex = sweep.local_executor(run_jobs) if executor == "local" else sweep.ray_executor(ray_address)

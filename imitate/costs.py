@@ -220,8 +220,9 @@ class LinearCost:
 
     FEM: w = (mu_E - mu_pi) / (||mu_E - mu_pi|| + 1e-8), reward w.phi / D_phi.  GTAL: over
     [phi, -phi], the single basis feature at argmin(mu_pi - mu_E), reward phi_idx / D_phi.  Both
-    shifted by the running bound of every reward given so far: minus the running minimum (r >= 0),
-    or minus the running maximum for success-terminated tasks (r <= 0) (SPEC.md section 5).
+    shifted by the running bound, which starts at 0 and then takes every reward given so far:
+    minus min(0, running minimum) (r >= 0), or minus max(0, running maximum) for
+    success-terminated tasks (r <= 0) (SPEC.md section 5; Ho's ``LinearReward``).
     """
 
     def __init__(self, kind: str, expert_obs: np.ndarray, expert_acts: np.ndarray, discrete: bool,
@@ -238,7 +239,10 @@ class LinearCost:
         w = rng.standard_normal(self.dim)
         self.w = w / np.linalg.norm(w)
         self.widx = int(rng.integers(self.dim))
-        self.bound: float | None = None
+        # Ho's LinearReward starts ``reward_bound = 0.`` (policyopt/imitation.py), so the first
+        # batch's rewards are shifted only if they cross zero; a one-signed feature keeps its
+        # signal (issue 13; before it, we started at the first batch's extreme).
+        self.bound: float = 0.0
 
     def raw_reward(self, obs: np.ndarray, acts: np.ndarray) -> np.ndarray:
         """w.phi / D_phi (FEM) or phi_idx / D_phi (GTAL), before the shift: (B,)."""
@@ -249,11 +253,10 @@ class LinearCost:
     def reward(self, batch: Batch) -> np.ndarray:
         """The shifted reward; updates the running bound (Ho's ``compute_reward``)."""
         r = self.raw_reward(batch.obs, batch.acts)
-        edge = float(r.max() if self.favor_zero else r.min())
-        if self.bound is None:
-            self.bound = edge
+        if self.favor_zero:
+            self.bound = max(self.bound, float(r.max()))
         else:
-            self.bound = max(self.bound, edge) if self.favor_zero else min(self.bound, edge)
+            self.bound = min(self.bound, float(r.min()))
         return r - self.bound
 
     def update(self, batch: Batch, rng: np.random.Generator) -> dict[str, float]:
@@ -273,4 +276,5 @@ class LinearCost:
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Restore from ``state_dict``."""
         self.w = state["w"].numpy().astype(np.float64)
-        self.widx, self.bound = int(state["widx"]), state["bound"]
+        self.widx = int(state["widx"])
+        self.bound = 0.0 if state["bound"] is None else float(state["bound"])

@@ -23,12 +23,13 @@ import numpy as np
 import torch
 
 from imitate.expert import load_policy
-from imitate.rollout import make_sampler
+from imitate.rollout import ORDERS, make_sampler, sample_as_pool
 from imitate.runs import (
     ImitateError,
     atomic_write_bytes,
     clean_stale_tmp,
     ensure_writable,
+    file_sha256,
     provenance,
     read_json,
     write_json,
@@ -37,6 +38,10 @@ from imitate.tasks import Task
 
 ARRAYS = ("obs", "acts", "rewards", "lengths", "terminated", "truncated")
 RANDOM_EPISODES = 50  # print_env_randreturn.py (SPEC.md section 7)
+SAMPLING_VERSION = 2
+"""Version of the rule that makes a dataset, recorded in ``meta.json``; a dataset made by an
+older one is resampled by ``run-all``.  1: up to 16 episodes at once, exactly n stored.  2 (issue
+13): the paper's pool of W rollouts, n + W - 1 stored in finishing order (``sample_as_pool``)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -170,11 +175,6 @@ def dataset_sha256(data: Dataset) -> str:
     return h.hexdigest()
 
 
-def file_sha256(path: Path) -> str:
-    """Content hash of a file."""
-    return hashlib.sha256(path.read_bytes()).hexdigest()
-
-
 def sample_data(
     task: Task,
     results: Path,
@@ -183,12 +183,28 @@ def sample_data(
     seed: int = 0,
     force: bool = False,
     backend: str = "gymnasium",
+    order: str = "finish",
+    workers: int | None = None,
 ) -> dict[str, Any]:
-    """Sample (or reuse) ``task``'s expert dataset and its Table 1 figures; returns meta."""
+    """Sample (or reuse) ``task``'s expert dataset and its Table 1 figures; returns meta.
+
+    ``n`` requested trajectories are sampled by the paper's pool of ``workers`` rollouts (the
+    task's ``sampling_workers`` by default), which stores n + W - 1 in finishing order, or with
+    ``order="start"`` exactly n in start order (``rollout.sample_as_pool``).
+    """
     torch.set_num_threads(1)
     n = task.full_dataset_trajs if trajectories is None else trajectories
     if n <= 0:
         raise ImitateError(f"--trajectories must be positive, got {n}")
+    workers = task.sampling_workers if workers is None else workers
+    if workers <= 0:
+        raise ImitateError(f"--workers must be positive, got {workers}")
+    if order not in ORDERS:
+        raise ImitateError(f"unknown --order {order!r}; choose one of: {', '.join(ORDERS)}")
+    if backend != "gymnasium":
+        raise ImitateError("sample-data runs the paper's rollout pool on the gymnasium backend "
+                           f"only, not {backend!r}")  # fmt: skip
+    sampling = {"rule": "pool", "order": order, "workers": workers, "version": SAMPLING_VERSION}
     expert = expert or results / "experts" / task.name / "policy.pt"
     policy, _ = load_policy(expert, task)
     out = data_dir(results, task.name)
@@ -199,18 +215,20 @@ def sample_data(
         old = read_json(meta_path) if meta_path.exists() else {}
     except ImitateError:  # a corrupt meta.json is rewritten below, with the data it describes
         old = {}
-    same_recipe = (old.get("expert_sha256"), old.get("seed"), old.get("trajectories")) == (
-        digest,
-        seed,
-        n,
-    )
+    same_recipe = (
+        old.get("expert_sha256"),
+        old.get("seed"),
+        old.get("trajectories"),
+        old.get("sampling"),
+    ) == (digest, seed, n, sampling)
     if not force and same_recipe and demos_path.exists():
         load_dataset(demos_path, task)  # still valid?
         return old
     clean_stale_tmp(out)
     sampler = make_sampler(task, backend=backend)
     # The stochastic expert (deterministic_expert: false, SPEC.md section 1.2).
-    batch = sampler.sample(policy.actor(deterministic=False), seed=(seed, 0xDA7A), episodes=n)
+    batch = sample_as_pool(task, policy.actor(deterministic=False), (seed, 0xDA7A), n, workers,
+                           order)  # fmt: skip
     data = Dataset(
         task.name, batch.obs, batch.acts, batch.rewards, batch.lengths, batch.terminated,
         (~batch.terminated) & (batch.lengths >= task.horizon),
@@ -226,12 +244,14 @@ def sample_data(
         "seed": seed,
         "backend": backend,
         "trajectories": n,
+        "stored": len(data.lengths),
+        "sampling": sampling,
         "pairs": int(data.lengths.sum()),
         "demos_sha256": dataset_sha256(data),
         "return_mean": float(returns.mean()),
         "return_std": float(returns.std()),
         "pairs_per_size": {str(k): len(subsample(data, k, task.subsample_every).obs)
-                           for k in task.dataset_sizes if k <= n},
+                           for k in task.dataset_sizes if k <= len(data.lengths)},
         **provenance(),
     }  # fmt: skip
     write_json(out / "table1.json", {
@@ -240,7 +260,9 @@ def sample_data(
         "act_dim": task.act_dim,
         "discrete": task.discrete,
         # Table 1's expert column is the statistics of the dataset's trajectories (SPEC 7).
-        "expert": {"mean": meta["return_mean"], "std": meta["return_std"], "trajectories": n},
+        # Over all n + W - 1 stored trajectories, as the paper's (SPEC.md section 7).
+        "expert": {"mean": meta["return_mean"], "std": meta["return_std"],
+                   "trajectories": len(data.lengths)},
         "random": {"mean": float(rand.returns.mean()), "std": float(rand.returns.std()),
                    "episodes": RANDOM_EPISODES, "returns": rand.returns.tolist()},
     })  # fmt: skip

@@ -34,7 +34,7 @@ from imitate.runs import (
     run_lock,
     write_json,
 )
-from imitate.tasks import ALGOS, Task
+from imitate.tasks import ALGO_VERSIONS, ALGOS, Task
 from imitate.trpo import TrainState
 
 
@@ -117,6 +117,7 @@ def run(
         "trajectories": trajectories,
         "seed": seed,
         "causal_entropy": causal_entropy,
+        "algo_version": ALGO_VERSIONS[algo],
         "env_id": task.env_id,
         "dataset": {
             "path": str(demos_file),
@@ -134,7 +135,11 @@ def run(
     policy = make_policy(task.obs_dim, task.act_dim, task.discrete, cfg.hidden)
     policy.obsnorm.update(demos.obs)  # --obsnorm_mode expertdata (SPEC.md section 2)
     cost = make_cost(algo, task, demos, seed)
-    state = TrainState(policy, ValueNet(task.obs_dim, cfg.hidden), cost)
+    value = ValueNet(task.obs_dim, cfg.hidden)
+    # Ho's imitate_mj.py seeds the value function's obs-norm with the expert observations too
+    # (``vf.update_obsnorm``, --obsnorm_mode expertdata; issue 13).
+    value.obsnorm.update(demos.obs)
+    state = TrainState(policy, value, cost)
     config["trpo"] = to_dict(cfg)
     title = f"{algo} {task.name} k={trajectories} seed={seed}"
     return run_trpo(out, task, state, cfg, seed, config, title, force)

@@ -9,7 +9,6 @@ cells not run say so, and are never shown as zero.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import tempfile
@@ -21,8 +20,15 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from imitate.runs import atomic_write_bytes, git_revision
-from imitate.tasks import ALGOS, TASKS, table3_variants
+from imitate.runs import (
+    atomic_write_bytes,
+    dataset_digest,
+    file_sha256,
+    git_revision,
+    recorded_staleness,
+)
+from imitate.study import ORDERING_ROOT, ordering_study
+from imitate.tasks import ALGO_VERSIONS, ALGOS, TASKS, table3_variants
 
 RUN_KEYS = ("task", "algo", "trajectories", "seed", "causal_entropy")
 ALGO_NAMES = {"bc": "BC", "fem": "FEM", "gtal": "GTAL", "gail": "GAIL"}
@@ -43,7 +49,12 @@ class Collected:
 
 
 def collect(results: Path, root: str = "runs") -> Collected:
-    """One row per finished run under ``results/root``: keys, budget, per-run mean return."""
+    """One row per finished run under ``results/root``: keys, budget, per-run mean return.
+
+    ``stale`` says why a run is out of date (an older algorithm version, or a dataset that has
+    since been resampled: ``runs.recorded_staleness``, the rule ``run-all`` reruns by), or is
+    empty; the tables and figures use only current runs.
+    """
     rows, problems = [], []
     for cfg_path in sorted((results / root).glob("*/*/*/*/config.json")):
         run = cfg_path.parent
@@ -63,7 +74,9 @@ def collect(results: Path, root: str = "runs") -> Collected:
             problems.append(f"skipped {run}: {type(e).__name__}: {e}")
             continue
         trpo = cfg.get("trpo", {})
+        digest = dataset_digest(results, row["task"])
         row.update(
+            stale=recorded_staleness(cfg, ALGO_VERSIONS.get(row["algo"]), digest) or "",
             mean_return=float(returns.mean()),
             episodes=len(returns),
             iterations=trpo.get("iterations", cfg.get("bc", {}).get("steps")),
@@ -73,8 +86,8 @@ def collect(results: Path, root: str = "runs") -> Collected:
             path=str(run),
         )
         rows.append(row)
-    cols = [*RUN_KEYS, "mean_return", "episodes", "iterations", "batch_size", "env_steps",
-            "wall_s", "path"]  # fmt: skip
+    cols = [*RUN_KEYS, "stale", "mean_return", "episodes", "iterations", "batch_size",
+            "env_steps", "wall_s", "path"]  # fmt: skip
     return Collected(pd.DataFrame(rows, columns=cols), problems)
 
 
@@ -155,7 +168,7 @@ def _expert_training(results: Path, task: str) -> tuple[str, bool]:
             recorded = json.loads(meta.read_text()).get("expert_sha256")
         except ValueError:
             recorded = None
-        digest = hashlib.sha256((d / "policy.pt").read_bytes()).hexdigest()
+        digest = file_sha256(d / "policy.pt")
         stale = recorded is not None and recorded != digest
     return text, stale
 
@@ -302,6 +315,11 @@ def table3(runs: pd.DataFrame) -> pd.DataFrame:
             "within_band": bool(abs(means.mean() - p.mean) <= band) if len(means) else None,
         })  # fmt: skip
     return pd.DataFrame(rows)
+
+
+def _reasons(stale: pd.DataFrame) -> str:
+    counts = stale.stale.value_counts()
+    return ", ".join(f"{n} {why}" for why, n in counts.items()) or "none"
 
 
 def _pm(mean: float, std: float) -> str:
@@ -513,14 +531,20 @@ def write_report(results: Path, out: Path | None = None, root: str = "runs") -> 
     out = out or results / "report"
     out.mkdir(parents=True, exist_ok=True)
     got = collect(results, root)
-    runs = got.runs
+    everything = got.runs
+    runs = everything[everything.stale == ""].reset_index(drop=True)
+    stale = everything[everything.stale != ""]
     t1, t2, t3 = table1(results), table2(runs), table3(runs)
     md1 = _write_table(out, "table1", t1.drop(columns=["random_mean", "expert_mean"]))
     md2 = _write_table(out, "table2", t2)
     atomic_write_bytes(out / "table3.csv", t3.to_csv(index=False).encode())
     md3 = _write_table(out, "table3_layout", table3_wide(t3[t3.task != "reacher"]))
     md3r = _write_table(out, "table3_reacher", table3_wide(t3[t3.task == "reacher"]))
-    atomic_write_bytes(out / "runs.csv", runs.drop(columns=["path"]).to_csv(index=False).encode())
+    atomic_write_bytes(out / "runs.csv",
+                       everything.drop(columns=["path"]).to_csv(index=False).encode())  # fmt: skip
+    start = collect(results / ORDERING_ROOT).runs
+    ordering = ordering_study(results, runs, start[start.stale == ""], t3)
+    md_ordering = _write_table(out, "ordering", ordering) if len(ordering) else ""
     figs = figures(runs, t1, t3, results, out)
     cost = cost_table(results, runs)
     md_cost = _write_table(out, "cost", cost)
@@ -536,6 +560,8 @@ def write_report(results: Path, out: Path | None = None, root: str = "runs") -> 
         f"{runs.env_steps.sum():,.0f} env steps, {core_h:.2f} core-hours of training.",
         "Cells marked 'not run' were not run; '[n/7 runs]' and '[smaller budget]' mark cells "
         "with fewer runs or a smaller budget than the paper.",
+        f"{len(stale)} finished runs are stale and left out of every table and figure "
+        f"({_reasons(stale)}); `imitate run-all` reruns them.",
         "",
         "## Table 1: environments, random and expert performance",
         "",
@@ -557,6 +583,23 @@ def write_report(results: Path, out: Path | None = None, root: str = "runs") -> 
         "",
         md3r,
         "",
+        *(
+            [
+                "## Not in the paper: how much of the small-data cells the dataset order explains",
+                "",
+                "The paper's datasets store trajectories in the order they finished (a pool of W "
+                "rollouts, SPEC.md section 1.2), so its first k favour episodes that ended early. "
+                "'finish' cells are Table 3's (our datasets, sampled the same way); 'start' cells "
+                "train on `sample-data --order start` datasets (`results/ordering/`), where "
+                "trajectory i is the i-th episode started. 'first-k return' is the mean true "
+                "return of the k trajectories the algorithm sees.",
+                "",
+                md_ordering,
+                "",
+            ]
+            if md_ordering
+            else []
+        ),
         "## Compute: measured time per run, and the paper blocks at that rate",
         "",
         "Training seconds on one core per run at the paper's budget (the machine of the runs; "

@@ -13,7 +13,9 @@ from __future__ import annotations
 
 import math
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -175,6 +177,92 @@ class Sampler:
             terminated=np.array([o[2] for o in out], bool),
             final_obs=np.stack([o[3] for o in out]).astype(np.float32),
         )
+
+
+ORDERS = ("finish", "start")
+"""How ``sample_as_pool`` orders (and chooses) the stored trajectories."""
+
+
+def sample_as_pool(
+    task: Task, actor: Actor, seed: int | tuple[int, ...], n: int, workers: int,
+    order: str = "finish", make_env: Callable[[Task], Any] = make_raw_env,
+) -> Batch:  # fmt: skip
+    """Expert trajectories the way the paper's phase 0 sampled them (SPEC.md section 1.2).
+
+    Ho's ``sim_mp`` (``policyopt/__init__.py``) keeps ``workers`` rollouts going at once; a new
+    one starts whenever one finishes until ``n`` have finished, then the pending ones finish
+    too, and each is appended when it finishes: ``n + workers - 1`` trajectories.  Here the W
+    envs step in lockstep, so "when" is the env step at which an episode ended (ties broken by
+    start order).  ``order="start"`` is the unbiased variant: exactly ``n`` episodes are
+    started (membership is decided at the start) and trajectory i is the i-th one started.
+    """
+    if order not in ORDERS:
+        raise ValueError(f"unknown order {order!r}; choose one of: {', '.join(ORDERS)}")
+    if n <= 0 or workers <= 0:
+        raise ValueError("n and workers must be positive")
+    horizon, obs_dim = task.horizon, task.obs_dim
+    envs = [make_env(task) for _ in range(workers)]
+    seq = np.random.SeedSequence(list(np.atleast_1d(seed)))
+    rng = np.random.default_rng(seq)
+    env_seeds = seq.spawn(1)[0].generate_state(workers)
+    episode = np.full(workers, -1, np.int64)  # start index of each env's running episode
+    cur = np.zeros((workers, obs_dim), np.float32)
+    bufs: list[tuple[list, list, list]] = [([], [], []) for _ in range(workers)]
+    done: list[tuple[int, int, Batch]] = []  # (finish step, start index, trajectory)
+    started = finished = 0
+
+    def start(i: int) -> None:
+        nonlocal started
+        obs, _ = envs[i].reset(seed=int(env_seeds[i]) if started < workers else None)
+        cur[i], episode[i] = obs, started
+        bufs[i] = ([], [], [])
+        started += 1
+
+    for i in range(min(workers, n) if order == "start" else workers):
+        start(i)
+    step = 0
+    while (episode >= 0).any():
+        idx = np.flatnonzero(episode >= 0)
+        acts = actor(cur[idx], rng)
+        ended = []
+        for j, i in enumerate(idx):
+            a = acts[j]
+            o_buf, a_buf, r_buf = bufs[i]
+            o_buf.append(cur[i].copy())
+            a_buf.append(a)
+            o, r, term, _, _ = envs[i].step(a if not task.discrete else int(a))
+            r_buf.append(r)
+            cur[i] = o
+            if term or len(r_buf) >= horizon:
+                ended.append((int(episode[i]), i, bool(term)))
+        step += 1
+        for first, i, term in sorted(ended):  # in start order, as the ties are broken
+            o_buf, a_buf, r_buf = bufs[i]
+            m = len(r_buf)
+            traj = Batch(
+                obs=np.asarray(o_buf, np.float32),
+                acts=np.asarray(a_buf, np.int64 if task.discrete else np.float64),
+                rewards=np.asarray(r_buf, np.float64),
+                time=np.arange(m, dtype=np.int64),
+                lengths=np.array([m], np.int64),
+                terminated=np.array([term]),
+                final_obs=cur[i][None].copy(),
+            )
+            done.append((step, first, traj))
+            finished += 1
+            episode[i] = -1
+            more = finished < n if order == "finish" else started < n
+            if more:
+                start(i)
+    key = (lambda d: (d[0], d[1])) if order == "finish" else (lambda d: d[1])
+    return concat_batches([d[2] for d in sorted(done, key=key)])
+
+
+def concat_batches(batches: list[Batch]) -> Batch:
+    """The trajectories of ``batches``, in order, as one batch."""
+    return Batch(**{f: np.concatenate([getattr(b, f) for b in batches])
+                    for f in ("obs", "acts", "rewards", "time", "lengths", "terminated",
+                              "final_obs")})  # fmt: skip
 
 
 POOL_RANGE = (16, 64)

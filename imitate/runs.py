@@ -10,6 +10,7 @@ from __future__ import annotations
 import contextlib
 import csv
 import fcntl
+import hashlib
 import importlib.metadata
 import json
 import math
@@ -189,6 +190,44 @@ def ensure_writable(directory: Path) -> None:
         os.unlink(tmp)
     except OSError as e:
         raise ImitateError(f"results directory {directory} is not writable: {e.strerror}") from None
+
+
+def file_sha256(path: Path) -> str:
+    """Content hash of a file."""
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+_DIGESTS: dict[tuple[str, int, int], str] = {}
+
+
+def dataset_digest(results: Path, task: str) -> str | None:
+    """sha256 of the task's ``demos.npz`` (cached by path, size and mtime; None if missing)."""
+    path = results / "data" / task / "demos.npz"
+    try:
+        st = path.stat()
+    except OSError:
+        return None
+    key = (str(path.resolve()), st.st_size, st.st_mtime_ns)
+    if key not in _DIGESTS:
+        _DIGESTS[key] = file_sha256(path)
+    return _DIGESTS[key]
+
+
+def recorded_staleness(
+    config: dict[str, Any], algo_version: int | None, digest: str | None
+) -> str | None:
+    """Why a finished run's ``config`` is out of date, or None: the one rule of sweep and report.
+
+    ``older algorithm``: its ``algo_version`` (none recorded: version 1) is not
+    ``algo_version``, the algorithm's current one.  ``dataset resampled``: it trained on
+    another ``demos.npz`` than the file whose sha256 is ``digest`` (None: nothing to compare,
+    e.g. a dataset regenerated on demand and not on disk).
+    """
+    if algo_version is not None and config.get("algo_version", 1) != algo_version:
+        return "older algorithm"
+    if digest is not None and (config.get("dataset") or {}).get("sha256") != digest:
+        return "dataset resampled"
+    return None
 
 
 def expert_dir(results: Path, task: str) -> Path:

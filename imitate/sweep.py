@@ -31,12 +31,15 @@ from imitate.runs import (
     ImitateError,
     RunLocked,
     atomic_write_bytes,
+    dataset_digest,
     git_revision,
     read_json,
+    recorded_staleness,
     run_lock,
     write_json,
 )
 from imitate.tasks import (
+    ALGO_VERSIONS,
     ALGOS,
     TASK_GROUPS,
     TASKS,
@@ -167,19 +170,24 @@ def expert_job(task: str, preset: str, backend: str = "gymnasium") -> Job:
     return Job("expert", task, backend=backend)
 
 
+STATES = ("done", "stale", "pending", "failed")
+
+
 def status(job: Job, results: Path) -> str:
-    """``done``, ``failed`` or ``pending``.
+    """``done``, ``stale``, ``failed`` or ``pending``.
 
     An expert is done when it has an ``eval.json`` and trained at least the job's iterations
     (so a raised registry budget resumes it); a run, when its ``eval.json`` is of this job's
-    config and of the dataset now on disk (a resampled dataset reruns its runs).
+    config, of the dataset now on disk (a resampled dataset reruns its runs) and of the
+    algorithm's current version (``tasks.ALGO_VERSIONS``).  A finished run that fails one of
+    these is ``stale`` (``staleness`` says why); ``run-all`` reruns stale and pending runs alike.
     """
     out = job.out_dir(results)
     if job.kind == "expert":
         finished = (out / "eval.json").exists() and (out / "policy.pt").exists()
         return "done" if finished and _expert_budget_met(out, job) else "pending"
-    if (out / "eval.json").exists() and _config_matches(out / "config.json", job, results):
-        return "done"
+    if (out / "eval.json").exists():
+        return "done" if staleness(out / "config.json", job, results) is None else "stale"
     return "failed" if (out / "failed.json").exists() else "pending"
 
 
@@ -200,43 +208,38 @@ def recorded_seed(out: Path, default: int) -> int:
         return default
 
 
-_DIGESTS: dict[tuple[str, int, int], str] = {}
-
-
-def _dataset_digest(results: Path, task: str) -> str | None:
-    """sha256 of the task's ``demos.npz`` (cached by path, size and mtime; None if missing)."""
-    from imitate.demos import data_dir, file_sha256
-
-    path = data_dir(results, task) / "demos.npz"
-    try:
-        st = path.stat()
-    except OSError:
-        return None
-    key = (str(path.resolve()), st.st_size, st.st_mtime_ns)
-    if key not in _DIGESTS:
-        _DIGESTS[key] = file_sha256(path)
-    return _DIGESTS[key]
-
-
 def _config_matches(path: Path, job: Job, results: Path | None = None) -> bool:
+    return staleness(path, job, results) is None
+
+
+def staleness(path: Path, job: Job, results: Path | None = None) -> str | None:
+    """Why the run recorded in ``path`` (its ``config.json``) is not ``job``'s; None if it is.
+
+    The reasons: ``no config``, ``other run`` (task, algorithm, size, seed or weight differ),
+    ``older algorithm`` (an ``algo_version`` below ``tasks.ALGO_VERSIONS``; none recorded is
+    version 1), ``dataset resampled`` (another ``demos.npz`` hash than the file on disk) and
+    ``other budget``.
+    """
     try:
         c = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError):
-        return False
+    except (OSError, json.JSONDecodeError, UnicodeDecodeError):
+        return "no config"
     keys = {"task": job.task, "algo": job.algo, "trajectories": job.trajectories,
             "seed": job.seed, "causal_entropy": job.causal_entropy}  # fmt: skip
     if any(c.get(k) != v for k, v in keys.items()):
-        return False
-    if results is not None:
-        digest = _dataset_digest(results, job.task)
-        if digest is not None and c.get("dataset", {}).get("sha256") != digest:
-            return False  # trained on a dataset that has since been resampled
+        return "other run"
+    digest = dataset_digest(results, job.task) if results is not None else None
+    why = recorded_staleness(c, ALGO_VERSIONS.get(job.algo), digest)
+    if why is not None:
+        return why
     iters, batch = job.budget()
     if job.algo == "bc":
-        return c.get("bc", {}).get("steps") == iters
-    return (c.get("trpo", {}).get("iterations"), c.get("trpo", {}).get("batch_size")) == (
-        iters, batch
-    )  # fmt: skip
+        same = c.get("bc", {}).get("steps") == iters
+    else:
+        same = (c.get("trpo", {}).get("iterations"), c.get("trpo", {}).get("batch_size")) == (
+            iters, batch
+        )  # fmt: skip
+    return None if same else "other budget"
 
 
 def execute(job: Job, results: Path, force: bool = False) -> dict[str, Any]:
@@ -280,23 +283,34 @@ def execute(job: Job, results: Path, force: bool = False) -> dict[str, Any]:
 def ensure_dataset(task: str, results: Path, backend: str = "gymnasium") -> None:
     """Sample the task's dataset from its expert if missing or stale.
 
-    Stale: ``meta.json`` names another expert (one retrained since).  A dataset without
-    ``meta.json`` (brought from elsewhere) is kept as is.
+    Stale: ``meta.json`` names another expert (one retrained since), or was made by an older
+    sampling rule (``demos.SAMPLING_VERSION``); it is resampled with its recorded order and
+    seed.  A dataset without ``meta.json`` (brought from elsewhere) is kept as is.
     """
-    from imitate.demos import data_dir, file_sha256, sample_data
+    from imitate.demos import SAMPLING_VERSION, data_dir, file_sha256, sample_data
 
     d = data_dir(results, task)
     meta: dict[str, Any] = {}
     if (d / "meta.json").exists():
         with contextlib.suppress(OSError, json.JSONDecodeError):
             meta = json.loads((d / "meta.json").read_text())
+    sampling = meta.get("sampling") or {}
     if (d / "demos.npz").exists():
         expert = results / "experts" / task / "policy.pt"
         recorded = meta.get("expert_sha256")
-        if recorded is None or not expert.exists() or recorded == file_sha256(expert):
+        if recorded is None:
             return
-    sample_data(get_task(task), results, meta.get("trajectories"), seed=meta.get("seed", 0),
-                backend=backend)  # fmt: skip
+        current_rule = sampling.get("version", 1) == SAMPLING_VERSION
+        if current_rule and (not expert.exists() or recorded == file_sha256(expert)):
+            return
+    # The task's own expert under ``results``; else the one the dataset was made from (the
+    # ordering study's datasets live in a results tree without experts).
+    expert_path = None
+    if not (results / "experts" / task / "policy.pt").exists() and meta.get("expert"):
+        expert_path = Path(meta["expert"])
+    sample_data(get_task(task), results, meta.get("trajectories"), expert_path,
+                seed=meta.get("seed", 0), order=sampling.get("order", "finish"),
+                workers=sampling.get("workers"))  # fmt: skip
 
 
 Executor = Callable[[list[Job], Path, bool, Callable[[dict[str, Any]], None]], None]
@@ -414,6 +428,7 @@ class SweepRecord:
         stamp = self.start.strftime("%Y%m%dT%H%M%S.%fZ")
         self.path = root / "sweeps" / f"{stamp}-{os.getpid()}.json"
         self.options = options
+        _clean_dead_records(root / "sweeps")
 
     def update(self, counts: dict[str, int], env_steps: int, state: str = "running") -> None:
         """Rewrite the record with the current counts (never fails the sweep)."""
@@ -429,6 +444,22 @@ class SweepRecord:
             pass  # the record is informational; the runs' own files are what count
 
 
+def _clean_dead_records(directory: Path) -> None:
+    """Remove temp files that killed sweeps left while rewriting their records.
+
+    A record's temp file is ``.START-PID.json.XXXX.tmp``; it is a dead writer's when no process
+    PID is alive (a live sweep may be writing its own right now).
+    """
+    for p in directory.glob(".*.json.*.tmp"):
+        try:
+            pid = int(p.name[1:].split(".json.")[0].rsplit("-", 1)[1])
+            os.kill(pid, 0)
+        except (ValueError, IndexError, ProcessLookupError):
+            p.unlink(missing_ok=True)
+        except PermissionError:
+            pass  # alive, another user's
+
+
 def dry_run(
     tasks: list[str],
     algos: list[str],
@@ -441,27 +472,25 @@ def dry_run(
     rows: dict[tuple[str, str], dict[str, Any]] = {}
     for job in grid(tasks, algos, preset, seeds, backend):
         algo = job.algo if not job.causal_entropy else f"{job.algo} l={job.causal_entropy:g}"
-        row = rows.setdefault(
-            (job.task, algo),
-            {
-                "task": job.task,
-                "algo": algo,
-                "done": 0,
-                "pending": 0,
-                "failed": 0,
-                "env_steps_left": 0,
-            },
-        )
+        row = rows.setdefault((job.task, algo), {"task": job.task, "algo": algo,
+                                                 **dict.fromkeys(STATES, 0), "why_stale": "",
+                                                 "env_steps_left": 0})  # fmt: skip
         st = status(job, results)
         row[st] += 1
+        if st == "stale":
+            why = staleness(job.out_dir(results) / "config.json", job, results)
+            reasons = dict(r.rsplit(" x", 1) for r in row["why_stale"].split("; ") if r)
+            reasons[str(why)] = str(int(reasons.get(str(why), 0)) + 1)
+            row["why_stale"] = "; ".join(f"{k} x{v}" for k, v in reasons.items())
         if st != "done":
             row["env_steps_left"] += job.env_steps
     for t in tasks:
         ej = expert_job(t, preset)
         if status(ej, results) != "done":
             left = max(ej.env_steps - _steps_trained(ej.out_dir(results)), 0)  # it resumes
-            rows[(t, "expert")] = {"task": t, "algo": "expert", "done": 0, "pending": 1,
-                                   "failed": 0, "env_steps_left": left}  # fmt: skip
+            rows[(t, "expert")] = {"task": t, "algo": "expert", **dict.fromkeys(STATES, 0),
+                                   "pending": 1, "why_stale": "",
+                                   "env_steps_left": left}  # fmt: skip
     return list(rows.values())
 
 

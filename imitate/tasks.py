@@ -69,6 +69,12 @@ class Task:
     """(s, a) pairs each dataset size gave the paper (SPEC.md section 1.3), for comparison."""
     eval_trajs: int = 50
     """Deterministic rollouts per evaluation (SPEC.md section 7)."""
+    sampling_workers: int = 4
+    """W, the rollouts the paper's phase 0 ran at once (``sim_mp``: ``cpu_count() // 2``).
+
+    Inferred from the stored counts n + W - 1 of SPEC.md section 1.2: 53 for n = 50 (MuJoCo),
+    21 for Reacher's 18, 243 for Humanoid's 240 give W = 4; classic control's 16 for 10, W = 7.
+    """
     notes: tuple[str, ...] = field(default=())
     """Every deviation from the paper's setting."""
 
@@ -102,6 +108,7 @@ _CLASSIC = dict(
     expert_hidden=(64, 64),
     expert_lam=0.98,
     expert_cg_damping=0.01,
+    sampling_workers=7,  # 16 stored for n = 10 (SPEC.md section 1.2)
 )
 _V5 = "Gymnasium v5 MuJoCo env instead of Gym v1 (mujoco-py is unavailable)"
 _LOCO_EXPERT = (
@@ -289,6 +296,14 @@ TASKS: dict[str, Task] = {
 }
 
 ALGOS = ("bc", "fem", "gtal", "gail")  # Ho's bclone, fem, simplex, ga
+ALGO_VERSIONS = {"bc": 2, "fem": 2, "gtal": 2, "gail": 2}
+"""The version of the code that shapes each algorithm's numbers, recorded in ``config.json``.
+
+Bumped by every change that alters a run's numbers, so that ``run-all`` reruns older runs.
+Version 1 (no ``algo_version`` recorded): before issue 13.  Version 2 (issue 13): BC's split is
+Ho's floor; FEM/GTAL's running bound starts at 0; the TRPO value net's obs-norm starts from the
+expert observations.
+"""
 REACHER_LAMBDAS = (0.0, 1e-3, 1e-2)  # Table 3's Reacher block (SPEC.md section 4)
 
 

@@ -114,11 +114,15 @@ def test_sample_data_writes_dataset_meta_and_table1(cartpole_results):
     out = cartpole_results / "data/cartpole"
     meta = json.loads((out / "meta.json").read_text())
     assert meta["trajectories"] == 10 and meta["task"] == "cartpole"
+    # The paper's pool: W = 7 rollouts at once, n + W - 1 stored in finishing order.
+    assert meta["stored"] == 16
+    assert meta["sampling"] == {"rule": "pool", "order": "finish", "workers": 7, "version": 2}
     assert len(meta["expert_sha256"]) == 64 and "git_revision" in meta
     assert meta["pairs_per_size"] == {"1": 20, "4": 80, "7": 140, "10": 200}  # the paper's
     t1 = json.loads((out / "table1.json").read_text())
     data = load_dataset(out / "demos.npz", TASKS["cartpole"])
     assert t1["expert"]["mean"] == pytest.approx(data.returns.mean())
+    assert t1["expert"]["trajectories"] == len(data.lengths) == 16  # Table 1 over all stored
     assert t1["random"]["episodes"] == 50 and len(t1["random"]["returns"]) == 50
     assert 10 < t1["random"]["mean"] < 40  # the paper: 18.64 +/- 7.45
 
@@ -167,8 +171,9 @@ def test_same_pairs_for_any_run_seed_and_repeated_loads(cartpole_results):
 
 
 def test_too_many_trajectories(cartpole_results):
-    with pytest.raises(ImitateError, match="holds 10 trajectories; 11 requested"):
-        load_demos(cartpole_results, TASKS["cartpole"], 11)
+    # 10 requested from a pool of W = 7: 16 stored, as the paper's (SPEC.md section 1.2)
+    with pytest.raises(ImitateError, match="holds 16 trajectories; 17 requested"):
+        load_demos(cartpole_results, TASKS["cartpole"], 17)
 
 
 runner = CliRunner()

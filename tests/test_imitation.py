@@ -34,16 +34,18 @@ def test_bc_from_ten_trajectories_beats_random(cartpole_results):
     assert bc.mean() - rand.mean() > max(diffs)
 
 
-# After 25 of the paper's 300 iterations FEM and GTAL have solved CartPole (200 is the cap);
-# GAIL is still oscillating there (its batch returns swing between about 110 and 200 across
-# seeds), so its bar is far above random (about 22) rather than the cap.
-@pytest.mark.parametrize(("algo", "bar"), [("gail", 150), ("fem", 195), ("gtal", 195)])
-def test_trpo_imitation_learns_cartpole_from_one_trajectory(cartpole_results, algo, bar):
-    record = run(CARTPOLE, algo, 1, 0, cartpole_results, iterations=25)
+# After 25 of the paper's 300 iterations GTAL has solved CartPole (200 is the cap); FEM, whose
+# bound starts at 0 as Ho's (issue 13), dips to about 180 between iterations 14 and 28 and then
+# holds 200, so it gets 35; GAIL is still oscillating at 25 (its batch returns swing between
+# about 110 and 200 across seeds), so its bar is far above random (about 22) rather than the cap.
+@pytest.mark.parametrize(("algo", "bar", "iters"), [("gail", 150, 25), ("fem", 195, 35),
+                                                    ("gtal", 195, 25)])  # fmt: skip
+def test_trpo_imitation_learns_cartpole_from_one_trajectory(cartpole_results, algo, bar, iters):
+    record = run(CARTPOLE, algo, 1, 0, cartpole_results, iterations=iters)
     assert record["mean"] >= bar, record["mean"]
     out = run_dir(cartpole_results, "cartpole", algo, 1, 0, 0.0)
     rows = list(csv.DictReader((out / "progress.csv").open()))
-    assert len(rows) == 25 and float(rows[-1]["return_mean"]) > 4 * float(rows[0]["return_mean"])
+    assert len(rows) == iters and float(rows[-1]["return_mean"]) > 4 * float(rows[0]["return_mean"])
     figures = {"gail": "disc_acc_expert", "fem": "fem_l2", "gtal": "gtal_vmin"}[algo]
     assert figures in rows[0]
 

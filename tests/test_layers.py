@@ -31,7 +31,8 @@ ALLOWED = {
         "trpo",
     },  # fmt: skip
     "sweep": {"runs", "tasks", "imitation", "expert", "demos"},
-    "report": {"runs", "tasks"},
+    "study": set(),
+    "report": {"runs", "study", "tasks"},
 }
 HEAVY = {"torch", "gymnasium", "mujoco"}
 
@@ -58,5 +59,5 @@ def test_imports_point_downward():
 def test_nothing_imports_cli_and_registry_is_light():
     for path in PKG.glob("*.py"):
         assert "imitate.cli" not in _imports(path) or path.name == "__main__.py"
-    for light in ("tasks", "config", "runs", "report"):
+    for light in ("tasks", "config", "runs", "study", "report"):
         assert not {n.split(".")[0] for n in _imports(PKG / f"{light}.py")} & HEAVY

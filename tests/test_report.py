@@ -6,9 +6,11 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from imitate import report
+from imitate.runs import file_sha256
 from imitate.tasks import ALGOS
 
 
@@ -39,7 +41,8 @@ def test_every_paper_grid_cell_has_a_paper_row():
     assert cells == keys and len(cells) == 136
 
 
-def _run(results: Path, task, algo, k, seed, returns, lam=0.0, iterations=301, batch=5000):
+def _run(results: Path, task, algo, k, seed, returns, lam=0.0, iterations=301, batch=5000,
+         version=2):  # fmt: skip
     d = (
         results
         / "runs"
@@ -49,7 +52,8 @@ def _run(results: Path, task, algo, k, seed, returns, lam=0.0, iterations=301, b
         / f"seed-{seed}"
     )
     d.mkdir(parents=True)
-    cfg = {"task": task, "algo": algo, "trajectories": k, "seed": seed, "causal_entropy": lam}
+    cfg = {"task": task, "algo": algo, "trajectories": k, "seed": seed, "causal_entropy": lam,
+           "algo_version": version}  # fmt: skip
     cfg |= {"bc": {"steps": iterations}} if algo == "bc" else {
         "trpo": {"iterations": iterations, "batch_size": batch}}  # fmt: skip
     (d / "config.json").write_text(json.dumps(cfg))
@@ -259,3 +263,43 @@ def test_expert_curves_figure_survives_an_unreadable_progress_file(tmp_path):
     paths = report._expert_curves(tmp_path, tmp_path / "out", plt)
     assert [p.name for p in paths] == ["experts.png", "experts.pdf"]
     assert paths[0].stat().st_size > 1000
+
+
+def test_stale_runs_are_left_out_of_the_tables_and_counted(tmp_path):
+    # GIVEN two GAIL CartPole runs at k=1, one made by the algorithm's version 1 (before the
+    # fidelity fixes), WHEN the report is written, THEN the cell holds the current run only.
+    _run(tmp_path, "cartpole", "gail", 1, 0, [200.0])
+    _run(tmp_path, "cartpole", "gail", 1, 1, [10.0], version=1)
+    got = report.collect(tmp_path)
+    assert sorted(got.runs.stale) == ["", "older algorithm"]
+    report.write_report(tmp_path)
+    t3 = pd.read_csv(tmp_path / "report/table3.csv")
+    cell = t3[(t3.task == "cartpole") & (t3.algo == "gail") & (t3.trajectories == 1)].iloc[0]
+    assert (cell.runs, cell["mean"]) == (1, 200.0)
+    text = (tmp_path / "report/README.md").read_text()
+    assert (
+        "1 finished runs are stale and left out of every table and figure (1 older algorithm)"
+        in text
+    )
+
+
+def test_ordering_study_sits_beside_the_default_cells(tmp_path):
+    # GIVEN default Acrobot BC runs, two start-order runs under results/ordering and the
+    # start-order dataset whose first trajectory returns -70, THEN the study's row shows both.
+    _run(tmp_path, "acrobot", "bc", 1, 0, [-80.0], iterations=1001)
+    data = tmp_path / "ordering/data/acrobot"
+    data.mkdir(parents=True)
+    np.savez(data / "demos.npz", lengths=np.array([2, 1]), rewards=np.array([-30.0, -40.0, -1.0]))
+    for seed, ret in ((0, -100.0), (1, -120.0)):
+        d = _run(tmp_path / "ordering", "acrobot", "bc", 1, seed, [ret], iterations=1001)
+        cfg = json.loads((d / "config.json").read_text())
+        cfg["dataset"] = {"sha256": file_sha256(data / "demos.npz")}  # trained on this file
+        (d / "config.json").write_text(json.dumps(cfg))
+    report.write_report(tmp_path)
+    t = pd.read_csv(tmp_path / "report/ordering.csv")
+    row = t[(t.task == "acrobot") & (t.algo == "bc") & (t.trajectories == 1)].iloc[0]
+    assert row["finish (runs)"] == "-80.00 ± 0.00 [1]"
+    assert row["start (runs)"] == "-110.00 ± 10.00 [2]"
+    assert row["start: first-k return"] == -70.0
+    assert row["paper"] == "-130.60 ± 36.10"
+    assert "how much of the small-data cells" in (tmp_path / "report/README.md").read_text()

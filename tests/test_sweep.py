@@ -10,8 +10,10 @@ from collections import Counter
 from pathlib import Path
 
 import pytest
+from typer.testing import CliRunner
 
 from imitate import sweep
+from imitate.cli import app
 from imitate.runs import ImitateError
 from imitate.tasks import UnknownTaskError
 
@@ -202,13 +204,60 @@ def test_runs_on_a_resampled_dataset_are_not_done(tmp_path, cartpole_results):
     out = job.out_dir(cartpole_results)
     digest = file_sha256(cartpole_results / "data/cartpole/demos.npz")
     config = {"task": "cartpole", "algo": "gail", "trajectories": 1, "seed": 0,
-              "causal_entropy": 0.0, "trpo": {"iterations": 2, "batch_size": 500},
+              "causal_entropy": 0.0, "algo_version": 2,
+              "trpo": {"iterations": 2, "batch_size": 500},
               "dataset": {"sha256": digest}}  # fmt: skip
     _write(out / "config.json", config)
     _write(out / "eval.json", {"mean": 1.0})
     assert sweep.status(job, cartpole_results) == "done"
+    assert sweep.staleness(out / "config.json", job, cartpole_results) is None
     _write(out / "config.json", {**config, "dataset": {"sha256": "0" * 64}})
-    assert sweep.status(job, cartpole_results) == "pending"
+    assert sweep.status(job, cartpole_results) == "stale"
+    assert sweep.staleness(out / "config.json", job, cartpole_results) == "dataset resampled"
+
+
+def test_runs_of_an_older_algorithm_version_are_stale_and_dry_run_says_why(cartpole_results):
+    from imitate.demos import file_sha256
+
+    digest = file_sha256(cartpole_results / "data/cartpole/demos.npz")
+    jobs = [j for j in sweep.grid(["cartpole"], ["gail", "bc"], "smoke") if j.trajectories == 1]
+    for job, version in zip(jobs, (1, None), strict=True):  # GAIL v1; BC from before versions
+        budget = ({"bc": {"steps": job.budget()[0]}} if job.algo == "bc" else
+                  {"trpo": {"iterations": 2, "batch_size": 500}})  # fmt: skip
+        config = {"task": "cartpole", "algo": job.algo, "trajectories": 1, "seed": 0,
+                  "causal_entropy": 0.0, "dataset": {"sha256": digest}, **budget}  # fmt: skip
+        if version is not None:
+            config["algo_version"] = version
+        _write(job.out_dir(cartpole_results) / "config.json", config)
+        _write(job.out_dir(cartpole_results) / "eval.json", {"mean": 1.0})
+        assert sweep.status(job, cartpole_results) == "stale"
+        why = sweep.staleness(job.out_dir(cartpole_results) / "config.json", job, cartpole_results)
+        assert why == "older algorithm"
+    rows = {r["algo"]: r for r in sweep.dry_run(["cartpole"], ["gail", "bc"], "smoke",
+                                                 cartpole_results)}  # fmt: skip
+    assert rows["gail"]["stale"] == 1 and rows["gail"]["pending"] == 1
+    assert rows["gail"]["why_stale"] == "older algorithm x1"
+    assert rows["gail"]["env_steps_left"] == 2 * 2 * 500  # both sizes still to run
+    result = CliRunner().invoke(app, ["run-all", "--tasks", "cartpole", "--algos", "gail,bc",
+                                      "--preset", "smoke", "--dry-run", "--results",
+                                      str(cartpole_results)])  # fmt: skip
+    assert result.exit_code == 0, result.output
+    assert "0 done, 2 stale (rerun), 3 pending, 0 failed" in result.output  # +1: the expert
+
+
+def test_a_dataset_of_an_older_sampling_rule_is_resampled(cartpole_results):
+    from imitate.demos import file_sha256
+
+    data = cartpole_results / "data/cartpole"
+    expert = file_sha256(cartpole_results / "experts/cartpole/policy.pt")
+    # GIVEN a dataset whose meta.json names the current expert but no sampling rule (version 1)
+    _write(data / "meta.json", {"expert_sha256": expert, "seed": 0, "trajectories": 3})
+    before = (data / "demos.npz").read_bytes()
+    sweep.ensure_dataset("cartpole", cartpole_results)
+    # THEN it is resampled by the paper's pool: 3 + 7 - 1 stored
+    meta = json.loads((data / "meta.json").read_text())
+    assert meta["sampling"]["version"] == 2 and meta["stored"] == 9
+    assert (data / "demos.npz").read_bytes() != before
 
 
 def test_a_dataset_from_an_earlier_expert_is_resampled(tmp_path, cartpole_results):
