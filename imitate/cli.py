@@ -68,6 +68,24 @@ def _interrupt(signum: int, frame: object) -> None:
     raise KeyboardInterrupt
 
 
+def _parse_until(text: str) -> float:
+    """``--until``: HH:MM today (tomorrow if already past), or an ISO date and time."""
+    import datetime as dt
+
+    try:
+        if len(text) <= 5 and ":" in text:
+            hh, mm = (int(x) for x in text.split(":"))
+            now = dt.datetime.now()
+            when = now.replace(hour=hh, minute=mm, second=0, microsecond=0)
+            if when <= now:
+                when += dt.timedelta(days=1)
+        else:
+            when = dt.datetime.fromisoformat(text)
+        return when.timestamp()
+    except ValueError:
+        raise ImitateError(f"--until must be HH:MM or an ISO date and time, got {text!r}") from None
+
+
 def _positive(name: str, value: int | None) -> None:
     if value is not None and value <= 0:
         raise ImitateError(f"{name} must be positive, got {value}")
@@ -280,6 +298,13 @@ def run_all_cmd(
     results: ResultsOpt = Path("results"),
     force: Annotated[bool, typer.Option(help="Redo finished runs.")] = False,
     backend: BackendOpt = "gymnasium",
+    until: Annotated[
+        str | None,
+        typer.Option(
+            help="HH:MM (local, next occurrence) or an ISO time: start no run that "
+            "would end later, and stop runs in flight then, keeping checkpoints."
+        ),
+    ] = None,
 ) -> None:
     """Run the whole pipeline: missing experts, datasets, then every run of the grid."""
     import os
@@ -292,6 +317,7 @@ def run_all_cmd(
     _positive("--jobs", jobs)
     if executor not in ("local", "ray"):
         raise ImitateError(f"unknown executor {executor!r}; choose local or ray")
+    stop_at = _parse_until(until) if until is not None else None
     if dry_run:
         rows = sweep.dry_run(task_list, algo_list, preset, results, seeds, backend)
         typer.echo(f"{'task':12} {'algo':14} {'done':>5} {'stale':>6} {'pending':>8} "
@@ -310,7 +336,8 @@ def run_all_cmd(
     ex = sweep.local_executor(run_jobs) if executor == "local" else sweep.ray_executor(ray_address)
     t0 = time.monotonic()
     counts = sweep.sweep(task_list, algo_list, preset, results, ex, seeds, force, typer.echo,
-                         backend, {"jobs": run_jobs, "executor": executor})  # fmt: skip
+                         backend, {"jobs": run_jobs, "executor": executor, "until": until},
+                         stop_at)  # fmt: skip
     typer.echo(f"{'task':12} {'k':>4} {'algo':12} {'runs':>4} {'mean':>10} {'std':>8}")
     for r in sweep.summary(task_list, algo_list, preset, results, seeds, backend):
         algo = r["algo"] + (f" l={r['causal_entropy']:g}" if r["causal_entropy"] else "")
@@ -326,8 +353,26 @@ def run_all_cmd(
     typer.echo(f"sweep finished in {time.monotonic() - t0:.0f}s: {counts['done']} ran, "
                f"{counts['skipped']} already done, {counts['failed']} failed, "
                f"{counts['locked']} left to another sweep")  # fmt: skip
+    if counts["stopped"] or counts["deferred"]:
+        typer.echo(f"--until: {counts['stopped']} runs stopped with their checkpoints, "
+                   f"{counts['deferred']} not started. Commit them (git add -A {results} && "
+                   "git commit) and rerun this command to resume, on any machine.")  # fmt: skip
     if counts["failed"]:
         raise ImitateError(f"{counts['failed']} jobs failed (see failed.json); rerun to retry")
+
+
+@app.command("in-flight")
+@clean_errors
+def in_flight_cmd(results: ResultsOpt = Path("results")) -> None:
+    """Print the checkpoint of every unfinished imitation run, one path a line.
+
+    Run checkpoints are git-ignored (a finished run deletes its own); before a session stops,
+    ``git add -f $(imitate in-flight)`` commits those of runs in flight, so that the next
+    session's ``run-all`` resumes them bit-identically.
+    """
+    for ckpt in sorted(results.glob("runs*/*/*/*/*/checkpoint.pt")):
+        if not (ckpt.parent / "eval.json").exists():
+            typer.echo(str(ckpt))
 
 
 @app.command("report")

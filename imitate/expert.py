@@ -13,6 +13,7 @@ import io
 import pickle
 import time
 import zipfile
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -23,7 +24,7 @@ from imitate.config import TRPOConfig, apply_overrides, to_dict, with_trpo_defau
 from imitate.costs import EnvReward
 from imitate.display import ProgressDisplay
 from imitate.nets import Policy, ValueNet, make_policy, policy_spec
-from imitate.rollout import default_num_envs, evaluate, make_sampler
+from imitate.rollout import Sampler, default_num_envs, evaluate, make_sampler
 from imitate.runs import (
     CSVLog,
     ImitateError,
@@ -127,8 +128,12 @@ def train_expert(
     overrides: list[str] | None = None,
     force: bool = False,
     backend: str = "gymnasium",
+    stop: Callable[[], bool] | None = None,
 ) -> dict[str, Any]:
-    """Train (or resume, or skip if done) ``task``'s expert; returns its ``eval.json`` record."""
+    """Train (or resume, or skip if done) ``task``'s expert; returns its ``eval.json`` record.
+
+    ``stop`` is asked after every iteration (``run_trpo``); experts keep their checkpoints.
+    """
     torch.set_num_threads(1)
     cfg = expert_config(task, iterations, batch_size, overrides, backend)
     config = {
@@ -143,10 +148,33 @@ def train_expert(
     torch.manual_seed(seed)
     policy = make_policy(task.obs_dim, task.act_dim, task.discrete, cfg.hidden)
     state = TrainState(policy, ValueNet(task.obs_dim, cfg.hidden), EnvReward())
-    return run_trpo(out, task, state, cfg, seed, config, f"expert {task.name}", force)
+    return run_trpo(out, task, state, cfg, seed, config, f"expert {task.name}", force, stop=stop)
 
 
 RUN_FILES = ("eval.json", "checkpoint.pt", "policy.pt", "progress.csv", "timing.csv", "wall.json")
+BUDGET_EVAL_EVERY = 25
+"""Iterations between the budget-curve evaluations of a TRPO imitation run (issue 14)."""
+BUDGET_EVAL_EPISODES = 10
+"""Deterministic episodes per budget-curve evaluation."""
+BUDGET_KEYS = ("budget_eval_mean", "budget_eval_std")
+
+
+class RunStopped(ImitateError):
+    """A run stopped on request (``run-all --until``) after saving its checkpoint."""
+
+
+def budget_eval(sampler: Sampler, policy: Policy, seed: int, iteration: int) -> dict[str, float]:
+    """Score the current deterministic policy on 10 episodes for the budget curve.
+
+    Its own seeds ``(seed, 0xB0D6, iteration)`` and the sampler reseeds every env on each
+    call, so the training batches are the same with and without these evaluations (tested).
+    """
+    ev = sampler.sample(policy.actor(deterministic=True), seed=(seed, 0xB0D6, iteration),
+                        episodes=BUDGET_EVAL_EPISODES)  # fmt: skip
+    return {
+        "budget_eval_mean": float(ev.returns.mean()),
+        "budget_eval_std": float(ev.returns.std()),
+    }
 
 
 def run_trpo(
@@ -158,11 +186,19 @@ def run_trpo(
     config: dict[str, Any],
     title: str,
     force: bool = False,
+    budget_every: int = 0,
+    stop: Callable[[], bool] | None = None,
+    keep_checkpoint: bool = True,
 ) -> dict[str, Any]:
     """A checkpointed, resumable TRPO run in ``out``, shared by experts and FEM/GTAL/GAIL.
 
     Skips a finished run whose ``config.json`` matches; resumes from ``checkpoint.pt``; writes
     ``policy.pt`` and, last, ``eval.json`` (50 deterministic rollouts of the last snapshot).
+    ``budget_every`` > 0 adds the budget-curve columns to ``progress.csv`` (``budget_eval``
+    after every that many iterations and after the last; empty elsewhere).  ``stop`` is asked
+    after each iteration's checkpoint; when it says so the run raises ``RunStopped``, and
+    rerunning resumes it bit-identically.  ``keep_checkpoint=False`` deletes ``checkpoint.pt``
+    once ``eval.json`` exists (imitation runs: only in-flight checkpoints are committed).
     """
     ensure_writable(out)
     with run_lock(out):
@@ -185,10 +221,15 @@ def run_trpo(
             CSVLog(out / "timing.csv", timing),
         )
         sampler = make_sampler(task, cfg.num_envs, cfg.backend)
+        scorer = make_sampler(task, backend=cfg.backend) if budget_every > 0 else None
         with ProgressDisplay(title, cfg.iterations, state.iteration) as display:
 
             def log(st: TrainState, row: dict[str, float]) -> None:
                 prow = {k: v for k, v in row.items() if k not in TIMING_KEYS}
+                if scorer is not None:
+                    due = st.iteration % budget_every == 0 or st.iteration == cfg.iterations
+                    prow.update(budget_eval(scorer, st.policy, seed, st.iteration) if due
+                                else dict.fromkeys(BUDGET_KEYS, float("nan")))  # fmt: skip
                 secs = row["sample_s"] + row["update_s"]
                 prev = rows[-1]["env_steps"] if rows else 0
                 trow = {"iter": row["iter"], **{k: row[k] for k in TIMING_KEYS},
@@ -201,6 +242,9 @@ def run_trpo(
                 display.update(st.iteration, {
                     "return": prow["return_mean"], "kl": prow["kl"], "entropy": prow["entropy"],
                     "steps/s": trow["steps_per_s"]})  # fmt: skip
+                if stop is not None and st.iteration < cfg.iterations and stop():
+                    raise RunStopped(f"{title}: stopped after iteration {st.iteration} of "
+                                     f"{cfg.iterations}; {ckpt_path} resumes it")  # fmt: skip
 
             train(state, sampler, cfg, seed, log)
         save_policy(out / "policy.pt", state.policy, task)
@@ -213,6 +257,8 @@ def run_trpo(
         record = evaluation(ev.returns, ev.lengths, deterministic=True, seed=seed,
                             env_steps=state.env_steps)  # fmt: skip
         write_json(eval_path, record)
+        if not keep_checkpoint:
+            ckpt_path.unlink(missing_ok=True)
         return record
 
 

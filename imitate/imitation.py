@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -21,7 +22,13 @@ from imitate.bc import BCConfig, train_bc
 from imitate.config import TRPOConfig, apply_overrides, to_dict
 from imitate.costs import CostLearner, GAILCost, LinearCost
 from imitate.demos import Demos, data_dir, file_sha256, load_demos
-from imitate.expert import evaluation, run_trpo, save_policy
+from imitate.expert import (
+    BUDGET_EVAL_EPISODES,
+    BUDGET_EVAL_EVERY,
+    evaluation,
+    run_trpo,
+    save_policy,
+)
 from imitate.nets import ValueNet, make_policy
 from imitate.rollout import default_num_envs, evaluate, make_sampler
 from imitate.runs import (
@@ -93,11 +100,14 @@ def run(
     force: bool = False,
     root: str = "runs",
     backend: str = "gymnasium",
+    stop: Callable[[], bool] | None = None,
 ) -> dict[str, Any]:
     """Run (resume, or skip if done) one imitation run; returns its ``eval.json`` record.
 
     For BC, ``iterations`` is the number of minibatch steps.  ``root`` is the directory under
-    ``results`` that holds the run (presets other than ``paper`` keep theirs apart).
+    ``results`` that holds the run (presets other than ``paper`` keep theirs apart).  ``stop``
+    (TRPO runs) is asked after every iteration; when it says so the run keeps its checkpoint
+    and raises ``expert.RunStopped`` (``run-all --until``).
     """
     if algo not in ALGOS:
         raise ImitateError(f"unknown algorithm {algo!r}; choose one of: {', '.join(ALGOS)}")
@@ -141,8 +151,12 @@ def run(
     value.obsnorm.update(demos.obs)
     state = TrainState(policy, value, cost)
     config["trpo"] = to_dict(cfg)
+    # Informational (runs.comparable ignores it): the budget curve changes no training number.
+    config["budget_eval"] = {"every": BUDGET_EVAL_EVERY, "episodes": BUDGET_EVAL_EPISODES}
     title = f"{algo} {task.name} k={trajectories} seed={seed}"
-    return run_trpo(out, task, state, cfg, seed, config, title, force)
+    # Only in-flight checkpoints are committed; a finished run keeps policy.pt and eval.json.
+    return run_trpo(out, task, state, cfg, seed, config, title, force,
+                    budget_every=BUDGET_EVAL_EVERY, stop=stop, keep_checkpoint=False)  # fmt: skip
 
 
 def _run_bc(out: Path, task: Task, demos: Demos, seed: int, config: dict[str, Any],

@@ -236,6 +236,8 @@ def expert_dir(results: Path, task: str) -> Path:
 
 
 PROVENANCE_KEYS = ("git_revision", "versions", "trained_by")
+INFORMATIONAL_KEYS = ("task_spec", "budget_eval")
+"""Config entries that change no number: left out when deciding whether a run is done."""
 
 
 def is_done(out: Path, config: dict[str, Any]) -> bool:
@@ -261,7 +263,7 @@ def comparable(config: dict[str, Any]) -> dict[str, Any]:
     """
     from imitate.config import with_trpo_defaults
 
-    out = {k: v for k, v in config.items() if k not in (*PROVENANCE_KEYS, "task_spec")}
+    out = {k: v for k, v in config.items() if k not in (*PROVENANCE_KEYS, *INFORMATIONAL_KEYS)}
     if "trpo" in out:
         out["trpo"] = with_trpo_defaults(out["trpo"])
     if "bc" in out:

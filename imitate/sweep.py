@@ -242,21 +242,95 @@ def staleness(path: Path, job: Job, results: Path | None = None) -> str | None:
     return None if same else "other budget"
 
 
-def execute(job: Job, results: Path, force: bool = False) -> dict[str, Any]:
-    """Run one job in this process; never raises (failures are returned and recorded)."""
+@dataclass(frozen=True, slots=True)
+class Deadline:
+    """``run-all --until``: when to stop, and how long each job still needs (seconds)."""
+
+    stop_at: float
+    """Wall-clock time (``time.time()``) at which runs in flight stop, keeping checkpoints."""
+    estimates: dict[str, float]
+    """Job label -> estimated seconds still needed; a job without one is assumed to fit."""
+
+    def fits(self, job: Job) -> bool:
+        """Whether ``job`` is expected to finish before ``stop_at`` if started now."""
+        return time.time() + self.estimates.get(job.label, 0.0) <= self.stop_at
+
+    def passed(self) -> bool:
+        """Whether ``stop_at`` has come."""
+        return time.time() >= self.stop_at
+
+
+def estimate_seconds(job: Job, results: Path) -> float | None:
+    """Seconds ``job`` still needs on one core, from what this results directory measured.
+
+    The median training time of finished runs of the same task, algorithm, weight and budget
+    (their ``wall.json``); failing that, the job's env steps at the task's expert rate
+    (``timing.csv``) plus 15% (the cost learner and the budget curve).  A run with a
+    checkpoint needs only the share of its iterations still to do.  None: nothing measured.
+    """
+    if job.kind != "run":
+        return None
+    iters, _ = job.budget()
+    out = job.out_dir(results)
+    secs = []
+    for wall in out.parent.parent.glob("trajs-*/seed-*/wall.json"):
+        try:
+            cfg = json.loads((wall.parent / "config.json").read_text())
+            if staleness(wall.parent / "config.json", dataclasses.replace(
+                    job, trajectories=cfg["trajectories"], seed=cfg["seed"])) is None:  # fmt: skip
+                secs.append(float(json.loads(wall.read_text())["train_s"]))
+        except (OSError, ValueError, KeyError, TypeError):
+            continue
+    if secs:
+        est = sorted(secs)[len(secs) // 2]
+    elif job.algo != "bc":
+        try:
+            with open(results / "experts" / job.task / "timing.csv") as f:
+                header, *rows = f.read().splitlines()
+            col = header.split(",").index("steps_per_s")
+            rates = sorted(float(r.split(",")[col]) for r in rows)
+            est = 1.15 * job.env_steps / rates[len(rates) // 2]
+        except (OSError, ValueError, IndexError, ZeroDivisionError):
+            return None
+    else:
+        return None
+    done = _progress_rows(out) if (out / "checkpoint.pt").exists() else 0
+    return est * max(iters - done, 0) / iters
+
+
+def _progress_rows(out: Path) -> int:
+    try:
+        return max(len((out / "progress.csv").read_text().splitlines()) - 1, 0)
+    except OSError:
+        return 0
+
+
+def execute(
+    job: Job, results: Path, force: bool = False, deadline: Deadline | None = None
+) -> dict[str, Any]:
+    """Run one job in this process; never raises (failures are returned and recorded).
+
+    With a ``deadline``, a job not expected to finish before it is ``deferred`` (not started),
+    and a TRPO run still going when it comes is ``stopped``: it keeps its checkpoint, and the
+    next invocation resumes it bit-identically.
+    """
     import torch
 
     torch.set_num_threads(1)
     os.environ["IMITATE_QUIET"] = "1"
     out = job.out_dir(results)
     t0 = time.perf_counter()
+    if deadline is not None and not deadline.fits(job):
+        return {"job": job, "status": "deferred", "wall_s": 0.0}
+    stop = deadline.passed if deadline is not None else None
     try:
         if job.kind == "expert":
             from imitate.expert import train_expert
 
             seed = recorded_seed(out, job.seed)  # resume an expert at the seed it was made with
             record = train_expert(get_task(job.task), results, seed, job.iterations,
-                                  job.batch_size, backend=job.backend)  # fmt: skip
+                                  job.batch_size, backend=job.backend,
+                                  stop=stop)  # fmt: skip
         else:
             from imitate.imitation import run
 
@@ -265,7 +339,7 @@ def execute(job: Job, results: Path, force: bool = False) -> dict[str, Any]:
             )  # a run of another budget or dataset in this place: this sweep's replaces it
             record = run(get_task(job.task), job.algo, job.trajectories, job.seed, results,
                          job.iterations, job.batch_size, job.causal_entropy, None,
-                         force or stale, job.root, job.backend)  # fmt: skip
+                         force or stale, job.root, job.backend, stop)  # fmt: skip
         (out / "failed.json").unlink(missing_ok=True)
         st = "skipped" if record.get("reused") else "done"  # finished meanwhile elsewhere
         return {"job": job, "status": st, "mean": record["mean"], "std": record["std"],
@@ -273,6 +347,11 @@ def execute(job: Job, results: Path, force: bool = False) -> dict[str, Any]:
     except RunLocked:
         return {"job": job, "status": "locked", "wall_s": 0.0}
     except Exception as e:  # noqa: BLE001 - one failed run must not take the sweep down
+        from imitate.expert import RunStopped
+
+        if isinstance(e, RunStopped):
+            return {"job": job, "status": "stopped", "error": str(e),
+                    "wall_s": time.perf_counter() - t0}  # fmt: skip
         msg = str(e).splitlines()[0] if str(e) else type(e).__name__
         write_json(out / "failed.json", {"job": dataclasses.asdict(job), "error": msg,
                                          "traceback": traceback.format_exc()})  # fmt: skip
@@ -313,20 +392,24 @@ def ensure_dataset(task: str, results: Path, backend: str = "gymnasium") -> None
                 workers=sampling.get("workers"))  # fmt: skip
 
 
-Executor = Callable[[list[Job], Path, bool, Callable[[dict[str, Any]], None]], None]
+Executor = Callable[
+    [list[Job], Path, bool, Callable[[dict[str, Any]], None], "Deadline | None"], None
+]
 
 
 def local_executor(jobs: int) -> Executor:
     """A process pool of ``jobs`` workers, one torch thread each."""
 
     def submit_all(todo: list[Job], results: Path, force: bool,
-                   done: Callable[[dict[str, Any]], None]) -> None:  # fmt: skip
+                   done: Callable[[dict[str, Any]], None],
+                   deadline: Deadline | None = None) -> None:  # fmt: skip
         if jobs == 1:
             for job in todo:
-                done(execute(job, results, force))
+                done(execute(job, results, force, deadline))
             return
         with ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn")) as pool:
-            futures: set[Future] = {pool.submit(execute, j, results, force) for j in todo}
+            futures: set[Future] = {pool.submit(execute, j, results, force, deadline)
+                                    for j in todo}  # fmt: skip
             try:
                 while futures:
                     finished, futures = wait(futures, return_when=FIRST_COMPLETED)
@@ -350,14 +433,18 @@ def sweep(
     report: Callable[[str], None] = print,
     backend: str = "gymnasium",
     invocation: dict[str, Any] | None = None,
+    until: float | None = None,
 ) -> dict[str, int]:
     """Run the whole pipeline for the grid; returns counts of done / failed / locked jobs.
 
     Each call also keeps a record of itself (``SweepRecord``: when, at which revision, with
-    which options, what it did), rewritten after every finished job.
+    which options, what it did), rewritten after every finished job.  ``until`` (a
+    ``time.time()``) is ``run-all --until``: jobs expected to end after it are not started
+    (``deferred``), and TRPO runs and experts still going at it stop with their checkpoints
+    (``stopped``), for the next invocation to resume.
     """
     runs = grid(tasks, algos, preset, seeds, backend)
-    counts = {"done": 0, "failed": 0, "locked": 0, "skipped": 0}
+    counts = {"done": 0, "failed": 0, "locked": 0, "skipped": 0, "deferred": 0, "stopped": 0}
     t0 = time.monotonic()
     steps_done = [0]
     root = "runs" if preset == "paper" else f"runs-{preset}"
@@ -376,6 +463,10 @@ def sweep(
             msg = f"FAILED: {res['error']}"
         elif st == "skipped":
             msg = "finished by another sweep"
+        elif st == "deferred":
+            msg = "not started: would not finish before --until"
+        elif st == "stopped":
+            msg = f"stopped at --until, checkpoint kept ({res['error']})"
         else:
             msg = "running in another sweep"
         rate = steps_done[0] / max(time.monotonic() - t0, 1e-9)
@@ -391,9 +482,13 @@ def sweep(
     report(f"{len(runs)} runs in the grid: {counts['skipped']} done, {len(todo_runs)} to run; "
            f"{len(todo_experts)} experts to train")  # fmt: skip
     record.update(counts, 0)
+    deadline = None
+    if until is not None:
+        est = {j.label: e for j in todo_runs if (e := estimate_seconds(j, results)) is not None}
+        deadline = Deadline(until, est)
     try:
         if todo_experts:
-            executor(todo_experts, results, False, done)
+            executor(todo_experts, results, False, done, deadline)
         ready = set()
         for t in tasks:
             if status(expert_job(t, preset), results) == "done":
@@ -404,7 +499,7 @@ def sweep(
                     report(f"dataset {t}: FAILED: {e}")
         blocked = [j for j in todo_runs if j.task not in ready]
         counts["failed"] += len(blocked)
-        executor([j for j in todo_runs if j.task in ready], results, force, done)
+        executor([j for j in todo_runs if j.task in ready], results, force, done, deadline)
     except BaseException:
         record.update(counts, steps_done[0], "interrupted")
         raise
@@ -539,7 +634,7 @@ def _job_inputs(job: Job, results: Path) -> dict[str, bytes]:
 
 
 def run_packed(
-    job: Job, inputs: dict[str, bytes], force: bool
+    job: Job, inputs: dict[str, bytes], force: bool, deadline: Deadline | None = None
 ) -> tuple[dict[str, Any], dict[str, bytes]]:
     """Run ``job`` in a scratch results directory built from ``inputs``; return its outputs."""
     import tempfile
@@ -549,7 +644,7 @@ def run_packed(
         for rel, data in inputs.items():
             (root / rel).parent.mkdir(parents=True, exist_ok=True)
             (root / rel).write_bytes(data)
-        res = execute(job, root, force)
+        res = execute(job, root, force, deadline)
         out = job.out_dir(root)
         files = {str(p.relative_to(root)): p.read_bytes() for p in out.iterdir()
                  if p.is_file() and not p.name.startswith(".")}  # fmt: skip
@@ -564,7 +659,8 @@ def ray_executor(address: str | None) -> Executor:
         raise ImitateError("the Ray executor needs `pip install 'imitate[ray]'`") from None
 
     def submit_all(todo: list[Job], results: Path, force: bool,
-                   done: Callable[[dict[str, Any]], None]) -> None:  # fmt: skip
+                   done: Callable[[dict[str, Any]], None],
+                   deadline: Deadline | None = None) -> None:  # fmt: skip
         if not todo:
             return
         if not ray.is_initialized():
@@ -586,7 +682,12 @@ def ray_executor(address: str | None) -> Executor:
                     except RunLocked:
                         done({"job": job, "status": "locked", "wall_s": 0.0})
                         continue
-                    pending[remote.remote(job, _job_inputs(job, results), force)] = (job, lock)
+                    if deadline is not None and not deadline.fits(job):
+                        lock.close()
+                        done({"job": job, "status": "deferred", "wall_s": 0.0})
+                        continue
+                    pending[remote.remote(job, _job_inputs(job, results), force,
+                                          deadline)] = (job, lock)  # fmt: skip
                 ready, _ = ray.wait(list(pending), num_returns=1)
                 job, lock = pending.pop(ready[0])
                 with lock:

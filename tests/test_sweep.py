@@ -100,7 +100,8 @@ def test_failed_run_does_not_stop_the_sweep_and_is_retried(tmp_path, cartpole_re
     monkeypatch.setattr(imitate.imitation, "run", real_run)
     counts = sweep.sweep(["cartpole"], list(sweep.ALGOS), "smoke", results,
                          sweep.local_executor(1), report=lines.append)  # fmt: skip
-    assert counts == {"done": 2, "failed": 0, "locked": 0, "skipped": 6}
+    assert counts == {"done": 2, "failed": 0, "locked": 0, "skipped": 6, "deferred": 0,
+                      "stopped": 0}  # fmt: skip
     assert not failed.exists()
     records = [json.loads(p.read_text()) for p in sorted((results / "runs-smoke/sweeps").iterdir())]
     assert [r["status"] for r in records] == ["finished", "finished"]
@@ -112,7 +113,7 @@ def test_failed_run_does_not_stop_the_sweep_and_is_retried(tmp_path, cartpole_re
 def test_an_interrupted_sweep_leaves_its_record(tmp_path, cartpole_results):
     results = _setup(tmp_path / "r", cartpole_results)
 
-    def executor(jobs, results, force, done):
+    def executor(jobs, results, force, done, deadline=None):
         raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):

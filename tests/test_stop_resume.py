@@ -1,0 +1,147 @@
+"""Issue 14: budget curves, and nothing lost across a session stop (``run-all --until``)."""
+
+import csv
+import json
+import shutil
+from datetime import datetime, timedelta
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from imitate import imitation, sweep
+from imitate.cli import app
+from imitate.expert import BUDGET_KEYS, RunStopped
+from imitate.runs import file_sha256
+from imitate.tasks import ALGO_VERSIONS, TASKS
+
+CARTPOLE = TASKS["cartpole"]
+TIMING = ("sample_s", "update_s")
+
+
+def _rows(out):
+    return list(csv.DictReader((out / "progress.csv").open()))
+
+
+def _training(rows):
+    return [{k: v for k, v in r.items() if k not in BUDGET_KEYS} for r in rows]
+
+
+def _out(results, algo="gail", k=1):
+    return imitation.run_dir(results, "cartpole", algo, k, 0, 0.0)
+
+
+def test_budget_curve_changes_no_training_number(cartpole_results, tmp_path, monkeypatch):
+    # GIVEN the same GAIL run with budget evaluations after every 2nd iteration and without any
+    other = tmp_path / "other"
+    shutil.copytree(cartpole_results, other)
+    monkeypatch.setattr(imitation, "BUDGET_EVAL_EVERY", 2)
+    a = imitation.run(CARTPOLE, "gail", 1, 0, cartpole_results, iterations=5, batch_size=500)
+    monkeypatch.setattr(imitation, "BUDGET_EVAL_EVERY", 0)
+    b = imitation.run(CARTPOLE, "gail", 1, 0, other, iterations=5, batch_size=500)
+    # THEN training and evaluation are bit-identical, and the curve has rows at 2, 4 and the end
+    assert a == b
+    rows, plain = _rows(_out(cartpole_results)), _rows(_out(other))
+    assert _training(rows) == plain
+    scored = [r["iter"] for r in rows if r["budget_eval_mean"] != "nan"]
+    assert scored == ["1", "3", "4"]  # after 2, 4 and 5 iterations (iter is 0-based)
+    assert all(0 < float(r["budget_eval_mean"]) <= 200 for r in rows if r["iter"] in scored)
+
+
+def test_a_stopped_run_resumes_in_a_fresh_clone_bit_identically(cartpole_results, tmp_path):
+    ref = tmp_path / "ref"
+    shutil.copytree(cartpole_results, ref)
+    want = imitation.run(CARTPOLE, "gail", 1, 0, ref, iterations=6, batch_size=500)
+    assert not (_out(ref) / "checkpoint.pt").exists()  # a finished run keeps no checkpoint
+    # WHEN a run is stopped after 3 iterations (as --until does) ...
+    calls = []
+    with pytest.raises(RunStopped, match="stopped after iteration 3 of 6"):
+        imitation.run(CARTPOLE, "gail", 1, 0, cartpole_results, iterations=6, batch_size=500,
+                      stop=lambda: calls.append(1) or len(calls) >= 3)  # fmt: skip
+    out = _out(cartpole_results)
+    assert (out / "checkpoint.pt").exists() and not (out / "eval.json").exists()
+    listed = CliRunner().invoke(app, ["in-flight", "--results", str(cartpole_results)])
+    assert listed.output.split() == [str(out / "checkpoint.pt")]
+    # ... and only what git carries (the committed files) reaches a fresh clone
+    clone = tmp_path / "clone"
+    (clone / "data/cartpole").mkdir(parents=True)
+    shutil.copy(cartpole_results / "data/cartpole/demos.npz", clone / "data/cartpole")
+    moved = _out(clone)
+    moved.mkdir(parents=True)
+    for name in ("checkpoint.pt", "config.json", "progress.csv", "timing.csv"):
+        shutil.copy(out / name, moved / name)
+    got = imitation.run(CARTPOLE, "gail", 1, 0, clone, iterations=6, batch_size=500)
+    # THEN the resumed run equals the uninterrupted one, and drops its checkpoint
+    assert got == want
+    assert (moved / "eval.json").read_bytes() == (_out(ref) / "eval.json").read_bytes()
+    strip = [{k: v for k, v in r.items() if k not in TIMING} for r in _rows(moved)]
+    assert strip == [{k: v for k, v in r.items() if k not in TIMING} for r in _rows(_out(ref))]
+    assert not (moved / "checkpoint.pt").exists()
+    trained_by = json.loads((moved / "config.json").read_text())["trained_by"]
+    assert [t["from_iteration"] for t in trained_by] in ([0], [0, 3])  # one revision, or two
+
+
+def _finished(results, k, train_s):
+    out = _out(results, k=k)
+    out.mkdir(parents=True)
+    digest = file_sha256(results / "data/cartpole/demos.npz")
+    (out / "config.json").write_text(json.dumps({
+        "task": "cartpole", "algo": "gail", "trajectories": k, "seed": 0, "causal_entropy": 0.0,
+        "algo_version": ALGO_VERSIONS["gail"], "dataset": {"sha256": digest},
+        "trpo": {"iterations": 301, "batch_size": 5000}}))  # fmt: skip
+    (out / "eval.json").write_text(json.dumps({"returns": [200.0], "mean": 200.0, "std": 0.0}))
+    (out / "wall.json").write_text(json.dumps({"train_s": train_s}))
+
+
+def test_until_starts_no_run_that_would_end_later(cartpole_results):
+    # GIVEN a finished paper-budget GAIL run that took 10 hours, WHEN run-all --until is 30
+    # minutes away, THEN the other sizes of that block are not started, and it says so.
+    _finished(cartpole_results, 1, 36000.0)
+    job = next(j for j in sweep.grid(["cartpole"], ["gail"], "paper") if j.trajectories == 4)
+    assert sweep.estimate_seconds(job, cartpole_results) == 36000.0
+    (cartpole_results / "experts/cartpole/eval.json").write_text("{}")  # a finished expert
+    until = (datetime.now() + timedelta(minutes=30)).strftime("%Y-%m-%dT%H:%M:%S")
+    result = CliRunner().invoke(
+        app,
+        [
+            "run-all",
+            "--tasks",
+            "cartpole",
+            "--algos",
+            "gail",
+            "--preset",
+            "paper",
+            "--seeds",
+            "1",
+            "--jobs",
+            "1",
+            "--until",
+            until,
+            "--results",
+            str(cartpole_results),
+        ],
+    )
+    assert result.exit_code == 0, result.output
+    assert result.output.count("not started: would not finish before --until") == 3
+    assert "0 runs stopped with their checkpoints, 3 not started" in result.output
+    assert not list(cartpole_results.glob("runs/cartpole/gail/trajs-4/*/progress.csv"))
+
+
+def test_estimate_falls_back_to_the_experts_rate(cartpole_results):
+    (cartpole_results / "experts/cartpole/timing.csv").write_text(
+        "iter,sample_s,update_s,steps_per_s\n0,1,1,10000\n1,1,1,20000\n2,1,1,30000\n"
+    )
+    job = next(j for j in sweep.grid(["cartpole"], ["gail"], "paper") if j.trajectories == 4)
+    assert sweep.estimate_seconds(job, cartpole_results) == pytest.approx(1.15 * 301 * 5000 / 2e4)
+    bc = next(j for j in sweep.grid(["cartpole"], ["bc"], "paper"))
+    assert sweep.estimate_seconds(bc, cartpole_results) is None
+    assert np.isfinite(sweep.estimate_seconds(job, cartpole_results))
+
+
+@pytest.mark.parametrize("bad", ["25:99", "tomorrow", "12-30"])
+def test_bad_until_is_one_line(cartpole_results, bad):
+    result = CliRunner().invoke(app, ["run-all", "--until", bad, "--results",
+                                      str(cartpole_results)])  # fmt: skip
+    assert result.exit_code == 1 and "Traceback" not in result.output
+    assert result.output.strip().splitlines() == [
+        f"error: --until must be HH:MM or an ISO date and time, got {bad!r}"]  # fmt: skip
