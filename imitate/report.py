@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from imitate.curves import budget_curves, budget_figure, budget_table
 from imitate.runs import (
     atomic_write_bytes,
     dataset_digest,
@@ -31,6 +32,8 @@ from imitate.study import ORDERING_ROOT, ordering_study
 from imitate.tasks import ALGO_VERSIONS, ALGOS, TASKS, table3_variants
 
 RUN_KEYS = ("task", "algo", "trajectories", "seed", "causal_entropy")
+CLASSIC = ("cartpole", "acrobot", "mountaincar")
+LOCOMOTION = ("halfcheetah", "hopper", "walker", "ant", "humanoid")
 ALGO_NAMES = {"bc": "BC", "fem": "FEM", "gtal": "GTAL", "gail": "GAIL"}
 
 
@@ -415,7 +418,7 @@ def _save(fig: Any, out: Path, name: str) -> list[Path]:
 
 def figures(runs: pd.DataFrame, t1: pd.DataFrame, t3: pd.DataFrame, results: Path,
             out: Path) -> list[Path]:  # fmt: skip
-    """Figure 1(a), Figure 1(b), learning curves and the experts' training curves."""
+    """Figure 1 (a) classic, (b) MuJoCo; Reacher's study; learning and expert curves."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -425,28 +428,12 @@ def figures(runs: pd.DataFrame, t1: pd.DataFrame, t3: pd.DataFrame, results: Pat
     scale = _scaler(t1, paper_results())
     written: list[Path] = []
     colors = {"bc": "tab:blue", "fem": "tab:orange", "gtal": "tab:green", "gail": "tab:red"}
-    tasks = [t for t in TASKS if t != "reacher" and t in scale["ours"] and (runs.task == t).any()]
-    if tasks:  # Figure 1(a): scaled performance against dataset size, one panel per task
-        fig, axes = plt.subplots(1, len(tasks), figsize=(3.2 * len(tasks), 3), squeeze=False)
-        for ax, task in zip(axes[0], tasks, strict=True):
-            for algo, c in colors.items():
-                sel = runs[(runs.task == task) & (runs.algo == algo)]
-                if len(sel):
-                    sel = sel.assign(s=_scale(sel.mean_return.to_numpy(), scale["ours"][task]))
-                    g = sel.groupby("trajectories").s.agg(["mean", "std"]).fillna(0)
-                    ax.plot(g.index, g["mean"], "-o", color=c, label=ALGO_NAMES[algo], ms=3)
-                    ax.fill_between(g.index, g["mean"] - g["std"], g["mean"] + g["std"],
-                                    color=c, alpha=0.2)  # fmt: skip
-                pp = t3[(t3.task == task) & (t3.algo == algo)]
-                ax.plot(pp.trajectories, _scale(pp.paper_mean.to_numpy(), scale["paper"][task]),
-                        "x--", color=c, alpha=0.6, ms=5)  # fmt: skip
-            ax.set(title=task, xlabel="expert trajectories", ylim=(-0.2, 1.2))
-        axes[0][0].set_ylabel("scaled return (random 0, expert 1)")
-        axes[0][0].legend(fontsize=7, title="solid: ours, x: paper", title_fontsize=7)
-        written += _save(fig, out, "figure1a")
-        plt.close(fig)
+    for name, group in (("figure1a", CLASSIC), ("figure1b", LOCOMOTION)):
+        # Figure 1 in the paper's split: (a) classic control, (b) MuJoCo locomotion
+        tasks = [t for t in group if t in scale["ours"] and (runs.task == t).any()]
+        written += _scaled_panels(runs, t3, scale, tasks, colors, out, name, plt)
     reacher = runs[runs.task == "reacher"]
-    if len(reacher) and "reacher" in scale["ours"]:  # Figure 1(b): Reacher, GAIL at each lambda
+    if len(reacher) and "reacher" in scale["ours"]:  # Reacher's causal-entropy study
         fig, ax = plt.subplots(figsize=(4, 3))
         for (algo, lam), g in reacher.groupby(["algo", "causal_entropy"]):
             s = g.assign(s=_scale(g.mean_return.to_numpy(), scale["ours"]["reacher"]))
@@ -455,10 +442,68 @@ def figures(runs: pd.DataFrame, t1: pd.DataFrame, t3: pd.DataFrame, results: Pat
             ax.errorbar(m.index, m["mean"], m["std"], marker="o", capsize=2, label=label)
         ax.set(xlabel="expert trajectories", ylabel="scaled return", title="reacher")
         ax.legend(fontsize=7)
-        written += _save(fig, out, "figure1b")
+        written += _save(fig, out, "figure_reacher")
         plt.close(fig)
     written += _learning_curves(runs, out, plt)
     written += _expert_curves(results, out, plt)
+    return written
+
+
+def _budget_bounds(t1: pd.DataFrame) -> dict[str, tuple[float, float, float]]:
+    """MuJoCo task -> (our random, paper random, paper expert), for the budget curves."""
+    p = paper_results()
+    p = p[p.source == "Table 1"].set_index(["task", "algo"])["mean"]
+    return {r.task: (float(r.random_mean), float(p[(r.task, "random")]),
+                     float(p[(r.task, "expert")]))
+            for r in t1.itertuples()
+            if TASKS[r.task].is_mujoco and not np.isnan(r.random_mean)}  # fmt: skip
+
+
+def _budget_figure(
+    curves: pd.DataFrame, bounds: dict[str, tuple[float, float, float]], out: Path
+) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig = budget_figure(curves, bounds, plt)
+    if fig is None:
+        return []
+    written = _save(fig, out, "budget_curves")
+    plt.close(fig)
+    return written
+
+
+def _scaled_panels(runs: pd.DataFrame, t3: pd.DataFrame, scale: dict[str, Any],
+                   tasks: list[str], colors: dict[str, str], out: Path, name: str,
+                   plt: Any) -> list[Path]:  # fmt: skip
+    """Scaled return against dataset size, a panel per task; points carry their run counts."""
+    if not tasks:
+        return []
+    fig, axes = plt.subplots(1, len(tasks), figsize=(3.2 * len(tasks), 3), squeeze=False)
+    for ax, task in zip(axes[0], tasks, strict=True):
+        for algo, c in colors.items():
+            sel = runs[(runs.task == task) & (runs.algo == algo)]
+            if len(sel):
+                sel = sel.assign(s=_scale(sel.mean_return.to_numpy(), scale["ours"][task]))
+                g = sel.groupby("trajectories").s.agg(["mean", "std", "count"]).fillna(0)
+                ax.plot(g.index, g["mean"], "-o", color=c, label=ALGO_NAMES[algo], ms=3)
+                ax.fill_between(g.index, g["mean"] - g["std"], g["mean"] + g["std"],
+                                color=c, alpha=0.2)  # fmt: skip
+                for k, r in g.iterrows():  # [n/N runs] where fewer than the paper's
+                    if r["count"] < TASKS[task].seeds:
+                        ax.annotate(f"{int(r['count'])}/{TASKS[task].seeds}", (k, r["mean"]),
+                                    fontsize=5, color=c, xytext=(2, 2),
+                                    textcoords="offset points")  # fmt: skip
+            pp = t3[(t3.task == task) & (t3.algo == algo)]
+            ax.plot(pp.trajectories, _scale(pp.paper_mean.to_numpy(), scale["paper"][task]),
+                    "x--", color=c, alpha=0.6, ms=5)  # fmt: skip
+        ax.set(title=task, xlabel="expert trajectories", ylim=(-0.2, 1.2))
+    axes[0][0].set_ylabel("scaled return (random 0, expert 1)")
+    axes[0][0].legend(fontsize=7, title="solid: ours, x: paper", title_fontsize=7)
+    written = _save(fig, out, name)
+    plt.close(fig)
     return written
 
 
@@ -546,6 +591,13 @@ def write_report(results: Path, out: Path | None = None, root: str = "runs") -> 
     ordering = ordering_study(results, runs, start[start.stale == ""], t3)
     md_ordering = _write_table(out, "ordering", ordering) if len(ordering) else ""
     figs = figures(runs, t1, t3, results, out)
+    bounds = _budget_bounds(t1)
+    curves = budget_curves(runs[runs.task.isin(list(bounds))])
+    budget = budget_table(curves, bounds)
+    md_budget = (
+        _write_table(out, "budget", budget) if len(budget) else "No run has budget curves yet."
+    )
+    figs += _budget_figure(curves, bounds, out)
     cost = cost_table(results, runs)
     md_cost = _write_table(out, "cost", cost)
     sweeps, sweep_s = sweeps_table(results, root)
@@ -600,6 +652,14 @@ def write_report(results: Path, out: Path | None = None, root: str = "runs") -> 
             if md_ordering
             else []
         ),
+        "## Budget curves: the scaled score at 20%, 50% and 100% of the budget (MuJoCo)",
+        "",
+        "Every 25 iterations each TRPO run scores its deterministic policy on 10 episodes "
+        "(`progress.csv`); scaled is (return - our random) / (paper expert - paper random). "
+        "What a user with a fifth or half of the compute can expect:",
+        "",
+        md_budget,
+        "",
         "## Compute: measured time per run, and the paper blocks at that rate",
         "",
         "Training seconds on one core per run at the paper's budget (the machine of the runs; "

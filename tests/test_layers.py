@@ -32,7 +32,8 @@ ALLOWED = {
     },  # fmt: skip
     "sweep": {"runs", "tasks", "imitation", "expert", "demos"},
     "study": set(),
-    "report": {"runs", "study", "tasks"},
+    "curves": set(),
+    "report": {"curves", "runs", "study", "tasks"},
 }
 HEAVY = {"torch", "gymnasium", "mujoco"}
 
@@ -59,5 +60,5 @@ def test_imports_point_downward():
 def test_nothing_imports_cli_and_registry_is_light():
     for path in PKG.glob("*.py"):
         assert "imitate.cli" not in _imports(path) or path.name == "__main__.py"
-    for light in ("tasks", "config", "runs", "study", "report"):
+    for light in ("tasks", "config", "runs", "study", "curves", "report"):
         assert not {n.split(".")[0] for n in _imports(PKG / f"{light}.py")} & HEAVY

@@ -106,7 +106,15 @@ def test_write_report_tables_figures_readme(tmp_path):
     for lam in (0.0, 0.001):
         _run(tmp_path, "reacher", "gail", 4, 0, [-10.0 - 1000 * lam], lam=lam, iterations=201,
              batch=50000)  # fmt: skip
-    for task, (expert, rand) in {"cartpole": (200.0, 20.0), "reacher": (-4.0, -43.0)}.items():
+    # A Hopper GAIL run of 10 iterations with budget evaluations after 2, 5 and 10
+    d = _run(tmp_path, "hopper", "gail", 4, 0, [3000.0], iterations=10, batch=50000)
+    rows = ["iter,env_steps,return_mean,budget_eval_mean,budget_eval_std"]
+    for i in range(10):
+        ev = {1: 14.47 + 0.25 * 3557.0, 4: 14.47 + 0.5 * 3557.0, 9: 14.47 + 3557.0}.get(i)
+        rows.append(f"{i},{(i + 1) * 50000},1.0,{'nan' if ev is None else ev},0.0")
+    (d / "progress.csv").write_text("\n".join(rows) + "\n")
+    tasks = {"cartpole": (200.0, 20.0), "reacher": (-4.0, -43.0), "hopper": (3500.0, 14.47)}
+    for task, (expert, rand) in tasks.items():
         data = tmp_path / "data" / task
         data.mkdir(parents=True)
         (data / "table1.json").write_text(
@@ -116,7 +124,7 @@ def test_write_report_tables_figures_readme(tmp_path):
         )
     info = report.write_report(tmp_path)
     out = tmp_path / "report"
-    assert info["runs"] == 6 and not info["problems"]
+    assert info["runs"] == 7 and not info["problems"]
     for name in ("table1", "table2", "table3_layout"):
         for ext in ("md", "csv", "tex"):
             assert (out / f"{name}.{ext}").stat().st_size > 0
@@ -124,7 +132,14 @@ def test_write_report_tables_figures_readme(tmp_path):
     header = (out / "table3.csv").read_text().splitlines()[0].split(",")
     assert {"task", "trajectories", "algo", "causal_entropy", "runs", "mean", "std",
             "paper_mean", "paper_std"} <= set(header)  # fmt: skip
-    for fig in ("figure1a", "figure1b", "curves_cartpole"):
+    # Hopper's paper figures: random 14.47, expert 3571.38 (Table 1); our random = the paper's
+    budget = pd.read_csv(out / "budget.csv").iloc[0]
+    span = 3571.38 - 14.47
+    assert (budget.task, budget.runs) == ("hopper", 1)
+    assert budget["scaled at 20%"] == round(0.25 * 3557.0 / span, 3)  # the eval after 2 of 10
+    assert budget["scaled at 50%"] == round(0.5 * 3557.0 / span, 3)
+    assert budget["scaled at 100%"] == round(3557.0 / span, 3)
+    for fig in ("figure1a", "figure1b", "figure_reacher", "budget_curves", "curves_cartpole"):
         assert (out / f"{fig}.png").stat().st_size > 1000 and (out / f"{fig}.pdf").exists()
     readme = (out / "README.md").read_text()
     assert "155.00 ± 5.00 (n=2) [2/7 runs]" in readme and "not run" in readme

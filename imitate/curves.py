@@ -1,0 +1,92 @@
+"""Budget curves (issue 14): what a user with less compute can expect, from ``progress.csv``.
+
+Every 25 iterations a TRPO imitation run scores its deterministic policy on 10 episodes
+(``expert.budget_eval``).  Here those rows become a long table, a summary of the scaled score
+at 20%, 50% and 100% of the budget, and a figure of scaled return against env steps.  Scaled
+means (return - our random) / (paper expert - paper random), Table 1's figures.  No torch.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+FRACTIONS = (0.2, 0.5, 1.0)
+"""Shares of the budget the summary reports."""
+COLUMNS = ["task", "algo", "causal_entropy", "trajectories", "seed", "iteration", "env_steps",
+           "eval_mean"]  # fmt: skip
+
+
+def budget_curves(runs: pd.DataFrame) -> pd.DataFrame:
+    """One row per budget evaluation of every TRPO run in ``runs`` (the report's run table)."""
+    rows = []
+    for r in runs[runs.algo != "bc"].itertuples():
+        try:
+            p = pd.read_csv(Path(r.path) / "progress.csv")
+        except (OSError, ValueError, pd.errors.ParserError):
+            continue
+        if "budget_eval_mean" not in p:
+            continue  # a run made before budget curves
+        p = p[p.budget_eval_mean.notna()]
+        for q in p.itertuples():
+            rows.append({"task": r.task, "algo": r.algo, "causal_entropy": r.causal_entropy,
+                         "trajectories": r.trajectories, "seed": r.seed,
+                         "iteration": int(q.iter) + 1, "env_steps": int(q.env_steps),
+                         "eval_mean": float(q.budget_eval_mean)})  # fmt: skip
+    return pd.DataFrame(rows, columns=COLUMNS)
+
+
+def _scaled(x: Any, bounds: tuple[float, float, float]) -> Any:
+    ours_random, paper_random, paper_expert = bounds
+    return (np.asarray(x, dtype=float) - ours_random) / (paper_expert - paper_random)
+
+
+def budget_table(
+    curves: pd.DataFrame, bounds: dict[str, tuple[float, float, float]]
+) -> pd.DataFrame:
+    """Per task, algorithm and weight: mean scaled score at 20%, 50% and 100% of the budget.
+
+    ``bounds``: task -> (our random, paper random, paper expert).  A run contributes its last
+    evaluation at or before each share of its iterations; the cell is the mean over its runs.
+    """
+    rows = []
+    keys = ["task", "algo", "causal_entropy"]
+    for (task, algo, lam), g in curves[curves.task.isin(list(bounds))].groupby(keys):
+        row: dict[str, Any] = {"task": task, "algo": algo, "causal_entropy": lam,
+                               "runs": g.groupby(["trajectories", "seed"]).ngroups}  # fmt: skip
+        for f in FRACTIONS:
+            picks = []
+            for _, run in g.groupby(["trajectories", "seed"]):
+                last = run.iteration.max()
+                at = run[run.iteration <= f * last + 1e-9]
+                if len(at):
+                    picks.append(at.sort_values("iteration").eval_mean.iloc[-1])
+            row[f"scaled at {f:.0%}"] = (round(float(np.mean(_scaled(picks, bounds[task]))), 3)
+                                         if picks else "not run")  # fmt: skip
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def budget_figure(
+    curves: pd.DataFrame, bounds: dict[str, tuple[float, float, float]], plt: Any
+) -> Any | None:
+    """Scaled return against env steps, a panel per task, a line per algorithm (None: no data)."""
+    tasks = [t for t in bounds if (curves.task == t).any()]
+    if not tasks:
+        return None
+    fig, axes = plt.subplots(1, len(tasks), figsize=(3.4 * len(tasks), 3), squeeze=False)
+    for ax, task in zip(axes[0], tasks, strict=True):
+        sel = curves[curves.task == task]
+        for (algo, lam), g in sel.groupby(["algo", "causal_entropy"]):
+            m = g.groupby("iteration").agg(env=("env_steps", "mean"), mean=("eval_mean", "mean"))
+            n = g.groupby(["trajectories", "seed"]).ngroups
+            label = algo.upper() + (f" λ={lam:g}" if lam else "") + f" ({n} runs)"
+            ax.plot(m.env, _scaled(m["mean"], bounds[task]), "-", lw=1, label=label)
+        ax.axhline(1.0, color="grey", lw=0.5, ls="--")
+        ax.set(title=task, xlabel="env steps", ylim=(-0.2, 1.3))
+        ax.legend(fontsize=6)
+    axes[0][0].set_ylabel("scaled return (10 episodes)")
+    return fig
