@@ -86,6 +86,15 @@ def _parse_until(text: str) -> float:
         raise ImitateError(f"--until must be HH:MM or an ISO date and time, got {text!r}") from None
 
 
+TensorBoardOpt = Annotated[
+    Path | None,
+    typer.Option(
+        help="Also write progress.csv's scalars as TensorBoard events under DIR, one "
+        "directory per run named like its results path (imitate[tensorboard])."
+    ),
+]
+
+
 def _positive(name: str, value: int | None) -> None:
     if value is not None and value <= 0:
         raise ImitateError(f"{name} must be positive, got {value}")
@@ -135,6 +144,7 @@ def train_expert_cmd(
     ] = None,
     force: Annotated[bool, typer.Option(help="Start over, discarding any checkpoint.")] = False,
     backend: BackendOpt = "gymnasium",
+    tensorboard: TensorBoardOpt = None,
 ) -> None:
     """Train TASK's expert with the paper's TRPO on the true reward (resumes if interrupted)."""
     t = get_task(task)
@@ -142,7 +152,8 @@ def train_expert_cmd(
     _positive("--batch-size", batch_size)
     from imitate.expert import train_expert
 
-    record = train_expert(t, results, seed, iterations, batch_size, set_ or [], force, backend)
+    record = train_expert(t, results, seed, iterations, batch_size, set_ or [], force, backend,
+                          tensorboard=tensorboard)  # fmt: skip
     typer.echo(
         f"{task} expert: {record['mean']:.2f} +/- {record['std']:.2f} over {record['episodes']} "
         f"deterministic rollouts -> {results / 'experts' / task}"
@@ -262,6 +273,7 @@ def run_cmd(
     ] = None,
     force: Annotated[bool, typer.Option(help="Start over, discarding any checkpoint.")] = False,
     backend: BackendOpt = "gymnasium",
+    tensorboard: TensorBoardOpt = None,
 ) -> None:
     """Run one imitation run of ALGO on TASK's expert dataset (resumes if interrupted)."""
     t = get_task(task)
@@ -270,7 +282,7 @@ def run_cmd(
     from imitate.imitation import run, run_dir
 
     record = run(t, algo, trajectories, seed, results, iterations, batch_size, causal_entropy,
-                 set_ or [], force, backend=backend)  # fmt: skip
+                 set_ or [], force, backend=backend, tensorboard=tensorboard)  # fmt: skip
     out = run_dir(results, task, algo, trajectories, seed, causal_entropy)
     typer.echo(
         f"{algo} {task} k={trajectories} seed={seed}: {record['mean']:.2f} +/- {record['std']:.2f}"
@@ -285,9 +297,9 @@ def run_all_cmd(
         str, typer.Option(help="Tasks or groups (classic, reacher, mujoco, all), comma-separated.")
     ] = "cartpole",
     algos: Annotated[str, typer.Option(help="Algorithms, comma-separated.")] = "bc,fem,gtal,gail",
-    preset: Annotated[str, typer.Option(help="paper, quick (1/5 budget, 3 seeds) or smoke.")] = (
-        "quick"
-    ),
+    preset: Annotated[
+        str, typer.Option(help="paper, quick (paper budget, 1 run at the end sizes) or smoke.")
+    ] = "quick",
     seeds: Annotated[int | None, typer.Option(help="Runs per cell (default: preset's).")] = None,
     jobs: Annotated[int | None, typer.Option(help="Parallel workers (default: cores).")] = None,
     executor: Annotated[str, typer.Option(help="local or ray.")] = "local",
@@ -305,6 +317,7 @@ def run_all_cmd(
             "would end later, and stop runs in flight then, keeping checkpoints."
         ),
     ] = None,
+    tensorboard: TensorBoardOpt = None,
 ) -> None:
     """Run the whole pipeline: missing experts, datasets, then every run of the grid."""
     import os
@@ -337,19 +350,25 @@ def run_all_cmd(
     t0 = time.monotonic()
     counts = sweep.sweep(task_list, algo_list, preset, results, ex, seeds, force, typer.echo,
                          backend, {"jobs": run_jobs, "executor": executor, "until": until},
-                         stop_at)  # fmt: skip
-    typer.echo(f"{'task':12} {'k':>4} {'algo':12} {'runs':>4} {'mean':>10} {'std':>8}")
+                         stop_at, tensorboard)  # fmt: skip
+    from imitate.report import paper_cells, write_report
+
+    paper = {(p.task, p.trajectories, p.algo, float(p.causal_entropy)): p
+             for p in paper_cells().itertuples()}  # fmt: skip
+    typer.echo(f"{'task':12} {'k':>4} {'algo':12} {'runs':>4} {'ours':>18} {'paper':>18} "
+               f"{'band':>9}  in band")  # fmt: skip
     for r in sweep.summary(task_list, algo_list, preset, results, seeds, backend):
         algo = r["algo"] + (f" l={r['causal_entropy']:g}" if r["causal_entropy"] else "")
-        mean = "not run" if r["mean"] is None else f"{r['mean']:.2f}"
-        std = "" if r["std"] is None else f"{r['std']:.2f}"
-        typer.echo(f"{r['task']:12} {r['trajectories']:4} {algo:12} {r['runs']:4} {mean:>10} "
-                   f"{std:>8}")  # fmt: skip
-    from imitate.report import write_report
-
+        ours = "not run" if r["mean"] is None else f"{r['mean']:.2f} +/- {r['std']:.2f}"
+        p = paper.get((r["task"], r["trajectories"], r["algo"], float(r["causal_entropy"])))
+        theirs = "-" if p is None else f"{p.mean:.2f} +/- {p.std:.2f}"
+        band = "" if p is None else f"+/- {p.band:.1f}"
+        inside = ("" if p is None or r["mean"] is None
+                  else "yes" if abs(r["mean"] - p.mean) <= p.band else "NO")  # fmt: skip
+        typer.echo(f"{r['task']:12} {r['trajectories']:4} {algo:12} {r['runs']:4} {ours:>18} "
+                   f"{theirs:>18} {band:>9}  {inside}")  # fmt: skip
     suffix = "" if preset == "paper" else f"-{preset}"
     info = write_report(results, results / f"report{suffix}", f"runs{suffix}")
-    typer.echo(f"report of {info['runs']} runs -> {info['out']}/README.md")
     typer.echo(f"sweep finished in {time.monotonic() - t0:.0f}s: {counts['done']} ran, "
                f"{counts['skipped']} already done, {counts['failed']} failed, "
                f"{counts['locked']} left to another sweep")  # fmt: skip
@@ -357,8 +376,50 @@ def run_all_cmd(
         typer.echo(f"--until: {counts['stopped']} runs stopped with their checkpoints, "
                    f"{counts['deferred']} not started. Commit them (git add -A {results} && "
                    "git commit) and rerun this command to resume, on any machine.")  # fmt: skip
+    typer.echo(f"report of {info['runs']} runs, with the paper's numbers beside ours: "
+               f"{info['out']}/README.md")  # fmt: skip
     if counts["failed"]:
         raise ImitateError(f"{counts['failed']} jobs failed (see failed.json); rerun to retry")
+
+
+@app.command("export-data")
+@clean_errors
+def export_data_cmd(
+    task: Annotated[str, typer.Argument(help="Task name.")],
+    minari: Annotated[bool, typer.Option("--minari", help="Write a local Minari dataset.")] = False,
+    dataset_id: Annotated[
+        str | None, typer.Option(help="Minari dataset id (default imitate/TASK/expert-v0).")
+    ] = None,
+    results: ResultsOpt = Path("results"),
+    force: Annotated[bool, typer.Option(help="Replace an existing Minari dataset.")] = False,
+) -> None:
+    """Export TASK's expert dataset (full episodes, reference scores) as a Minari dataset."""
+    t = get_task(task)
+    if not minari:
+        raise ImitateError("choose a format: --minari")
+    from imitate.minari_io import export_minari
+
+    out = export_minari(t, results, dataset_id, force)
+    typer.echo(f"{task}: Minari dataset {out['id']}: {out['episodes']} episodes, "
+               f"{out['steps']} steps; minari.load_dataset({out['id']!r}) reads it")  # fmt: skip
+
+
+@app.command("import-data")
+@clean_errors
+def import_data_cmd(
+    task: Annotated[str, typer.Argument(help="Task name.")],
+    minari: Annotated[str, typer.Option("--minari", help="Local Minari dataset id to import.")],
+    results: ResultsOpt = Path("results"),
+    force: Annotated[bool, typer.Option(help="Replace an existing dataset.")] = False,
+) -> None:
+    """Import a local Minari dataset of TASK's env as results/data/TASK (same contract)."""
+    t = get_task(task)
+    from imitate.minari_io import import_minari
+
+    meta = import_minari(t, results, minari, force)
+    typer.echo(f"{task}: imported {minari}: {meta['trajectories']} trajectories, "
+               f"{meta['pairs']} pairs, return {meta['return_mean']:.2f} -> "
+               f"{results / 'data' / task}")  # fmt: skip
 
 
 @app.command("in-flight")

@@ -129,6 +129,17 @@ def save_dataset(path: Path, data: Dataset) -> None:
     atomic_write_bytes(path, buf.getvalue())
 
 
+def save_final_obs(path: Path, final: np.ndarray) -> None:
+    """Atomically write each trajectory's final observation (K, obs_dim) beside ``demos.npz``.
+
+    Kept apart from the arrays whose hash every run records, so adding it changes no run; it
+    is what a Minari export needs (``minari_io``).
+    """
+    buf = io.BytesIO()
+    np.save(buf, np.asarray(final, np.float32))
+    atomic_write_bytes(path, buf.getvalue())
+
+
 def load_dataset(path: Path, task: Task) -> Dataset:
     """Read and validate a dataset file for ``task``; every defect is an ``ImitateError``."""
     if not path.is_file():
@@ -235,6 +246,7 @@ def sample_data(
     )  # fmt: skip
     rand = sampler.sample(sampler.random_actor(), seed=(seed, 0x2A4D), episodes=RANDOM_EPISODES)
     save_dataset(demos_path, data)
+    save_final_obs(out / "final_obs.npy", batch.final_obs)
     returns = data.returns
     meta = {
         "task": task.name,

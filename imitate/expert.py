@@ -129,10 +129,12 @@ def train_expert(
     force: bool = False,
     backend: str = "gymnasium",
     stop: Callable[[], bool] | None = None,
+    tensorboard: Path | None = None,
 ) -> dict[str, Any]:
     """Train (or resume, or skip if done) ``task``'s expert; returns its ``eval.json`` record.
 
     ``stop`` is asked after every iteration (``run_trpo``); experts keep their checkpoints.
+    ``tensorboard``: a root directory; the expert's scalars go to ``ROOT/experts/TASK``.
     """
     torch.set_num_threads(1)
     cfg = expert_config(task, iterations, batch_size, overrides, backend)
@@ -148,7 +150,9 @@ def train_expert(
     torch.manual_seed(seed)
     policy = make_policy(task.obs_dim, task.act_dim, task.discrete, cfg.hidden)
     state = TrainState(policy, ValueNet(task.obs_dim, cfg.hidden), EnvReward())
-    return run_trpo(out, task, state, cfg, seed, config, f"expert {task.name}", force, stop=stop)
+    board = tensorboard / out.relative_to(results) if tensorboard is not None else None
+    return run_trpo(out, task, state, cfg, seed, config, f"expert {task.name}", force, stop=stop,
+                    tensorboard=board)  # fmt: skip
 
 
 RUN_FILES = ("eval.json", "checkpoint.pt", "policy.pt", "progress.csv", "timing.csv", "wall.json")
@@ -157,6 +161,30 @@ BUDGET_EVAL_EVERY = 25
 BUDGET_EVAL_EPISODES = 10
 """Deterministic episodes per budget-curve evaluation."""
 BUDGET_KEYS = ("budget_eval_mean", "budget_eval_std")
+
+
+class TensorBoardLog:
+    """The rows of ``progress.csv`` as TensorBoard scalars, in one directory per run."""
+
+    def __init__(self, directory: Path):
+        """Open an event writer in ``directory`` (needs ``pip install 'imitate[tensorboard]'``)."""
+        try:
+            from torch.utils.tensorboard import SummaryWriter
+        except ImportError:
+            raise ImitateError("--tensorboard needs `pip install 'imitate[tensorboard]'`") from None
+        self.writer = SummaryWriter(log_dir=str(directory))
+
+    def append(self, row: dict[str, Any], step: int) -> None:
+        """Every finite number of ``row`` but ``iter`` / ``step``, at ``step``."""
+        for key, value in row.items():
+            if key not in ("iter", "step") and isinstance(value, int | float):
+                if np.isfinite(value):
+                    self.writer.add_scalar(key, float(value), global_step=step)
+        self.writer.flush()
+
+    def close(self) -> None:
+        """Flush and close the event file."""
+        self.writer.close()
 
 
 class RunStopped(ImitateError):
@@ -189,6 +217,7 @@ def run_trpo(
     budget_every: int = 0,
     stop: Callable[[], bool] | None = None,
     keep_checkpoint: bool = True,
+    tensorboard: Path | None = None,
 ) -> dict[str, Any]:
     """A checkpointed, resumable TRPO run in ``out``, shared by experts and FEM/GTAL/GAIL.
 
@@ -199,6 +228,7 @@ def run_trpo(
     after each iteration's checkpoint; when it says so the run raises ``RunStopped``, and
     rerunning resumes it bit-identically.  ``keep_checkpoint=False`` deletes ``checkpoint.pt``
     once ``eval.json`` exists (imitation runs: only in-flight checkpoints are committed).
+    ``tensorboard``: a directory that also gets every ``progress.csv`` row as scalars.
     """
     ensure_writable(out)
     with run_lock(out):
@@ -222,6 +252,7 @@ def run_trpo(
         )
         sampler = make_sampler(task, cfg.num_envs, cfg.backend)
         scorer = make_sampler(task, backend=cfg.backend) if budget_every > 0 else None
+        board = TensorBoardLog(tensorboard) if tensorboard is not None else None
         with ProgressDisplay(title, cfg.iterations, state.iteration) as display:
 
             def log(st: TrainState, row: dict[str, float]) -> None:
@@ -239,6 +270,8 @@ def run_trpo(
                 _save_checkpoint(ckpt_path, st, cfg, seed, rows, timing)
                 progress.append(prow)
                 timing_log.append(trow)
+                if board is not None:
+                    board.append(prow, st.iteration)
                 display.update(st.iteration, {
                     "return": prow["return_mean"], "kl": prow["kl"], "entropy": prow["entropy"],
                     "steps/s": trow["steps_per_s"]})  # fmt: skip
@@ -246,7 +279,11 @@ def run_trpo(
                     raise RunStopped(f"{title}: stopped after iteration {st.iteration} of "
                                      f"{cfg.iterations}; {ckpt_path} resumes it")  # fmt: skip
 
-            train(state, sampler, cfg, seed, log)
+            try:
+                train(state, sampler, cfg, seed, log)
+            finally:
+                if board is not None:
+                    board.close()
         save_policy(out / "policy.pt", state.policy, task)
         t0 = time.perf_counter()
         ev = evaluate(sampler, state.policy.actor(deterministic=True), task.eval_trajs, seed)

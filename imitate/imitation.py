@@ -25,6 +25,7 @@ from imitate.demos import Demos, data_dir, file_sha256, load_demos
 from imitate.expert import (
     BUDGET_EVAL_EPISODES,
     BUDGET_EVAL_EVERY,
+    TensorBoardLog,
     evaluation,
     run_trpo,
     save_policy,
@@ -101,13 +102,15 @@ def run(
     root: str = "runs",
     backend: str = "gymnasium",
     stop: Callable[[], bool] | None = None,
+    tensorboard: Path | None = None,
 ) -> dict[str, Any]:
     """Run (resume, or skip if done) one imitation run; returns its ``eval.json`` record.
 
     For BC, ``iterations`` is the number of minibatch steps.  ``root`` is the directory under
     ``results`` that holds the run (presets other than ``paper`` keep theirs apart).  ``stop``
     (TRPO runs) is asked after every iteration; when it says so the run keeps its checkpoint
-    and raises ``expert.RunStopped`` (``run-all --until``).
+    and raises ``expert.RunStopped`` (``run-all --until``).  ``tensorboard``: a root directory;
+    the run's ``progress.csv`` rows also go there as scalars, under the run's results path.
     """
     if algo not in ALGOS:
         raise ImitateError(f"unknown algorithm {algo!r}; choose one of: {', '.join(ALGOS)}")
@@ -137,10 +140,11 @@ def run(
         "task_spec": dataclasses.asdict(task),
     }
     torch.manual_seed(seed)
+    board = tensorboard / out.relative_to(results) if tensorboard is not None else None
     if algo == "bc":
         bc = BCConfig(steps=iterations or task.bc_steps, eval_every=task.bc_eval_every)
         config = {**config, "bc": to_dict(bc), "backend": backend}
-        return _run_bc(out, task, demos, seed, config, bc, force)
+        return _run_bc(out, task, demos, seed, config, bc, force, board)
     cfg = imitation_config(task, iterations, batch_size, causal_entropy, overrides, backend)
     policy = make_policy(task.obs_dim, task.act_dim, task.discrete, cfg.hidden)
     policy.obsnorm.update(demos.obs)  # --obsnorm_mode expertdata (SPEC.md section 2)
@@ -156,11 +160,12 @@ def run(
     title = f"{algo} {task.name} k={trajectories} seed={seed}"
     # Only in-flight checkpoints are committed; a finished run keeps policy.pt and eval.json.
     return run_trpo(out, task, state, cfg, seed, config, title, force,
-                    budget_every=BUDGET_EVAL_EVERY, stop=stop, keep_checkpoint=False)  # fmt: skip
+                    budget_every=BUDGET_EVAL_EVERY, stop=stop, keep_checkpoint=False,
+                    tensorboard=board)  # fmt: skip
 
 
 def _run_bc(out: Path, task: Task, demos: Demos, seed: int, config: dict[str, Any],
-            cfg: BCConfig, force: bool) -> dict[str, Any]:  # fmt: skip
+            cfg: BCConfig, force: bool, board: Path | None = None) -> dict[str, Any]:  # fmt: skip
     ensure_writable(out)
     with run_lock(out):
         if not force and is_done(out, config):
@@ -168,10 +173,21 @@ def _run_bc(out: Path, task: Task, demos: Demos, seed: int, config: dict[str, An
         (out / "eval.json").unlink(missing_ok=True)
         write_json(out / "config.json", {**config, **provenance()})
         progress = CSVLog(out / "progress.csv", [])
+        tb = TensorBoardLog(board) if board is not None else None
+
+        def log(row: dict[str, Any]) -> None:
+            progress.append(row)
+            if tb is not None:
+                tb.append(row, int(row["step"]))
+
         policy = make_policy(task.obs_dim, task.act_dim, task.discrete)
         t0 = time.perf_counter()
-        best = train_bc(policy, demos.obs, demos.acts, cfg, np.random.default_rng([seed, 0xBC]),
-                        progress.append)  # fmt: skip
+        try:
+            best = train_bc(policy, demos.obs, demos.acts, cfg,
+                            np.random.default_rng([seed, 0xBC]), log)  # fmt: skip
+        finally:
+            if tb is not None:
+                tb.close()
         save_policy(out / "policy.pt", best, task)
         sampler = make_sampler(task, backend=config["backend"])
         ev = evaluate(sampler, best.actor(deterministic=True), task.eval_trajs, seed)

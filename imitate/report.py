@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from imitate import aggregate
 from imitate.curves import budget_curves, budget_figure, budget_table
 from imitate.runs import (
     atomic_write_bytes,
@@ -109,7 +110,8 @@ def _wall_seconds(run: Path, ev: dict[str, Any]) -> float:
 
 def table1(results: Path) -> pd.DataFrame:
     """Task, spaces, random and expert returns: ours (from ``table1.json``) beside the paper's."""
-    paper = paper_results().set_index(["task", "algo"])
+    paper = paper_results()
+    paper = paper[paper.source == "Table 1"].set_index(["task", "algo"])
     rows = []
     for name, t in TASKS.items():
         path = results / "data" / name / "table1.json"
@@ -282,17 +284,26 @@ def table2(runs: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def table3(runs: pd.DataFrame) -> pd.DataFrame:
-    """Every Table 3 cell of the paper: ours (mean +/- std across runs), the paper's, flags."""
+def paper_cells() -> pd.DataFrame:
+    """The paper's Table 3 cells, each with the band a reproduction should land in.
+
+    The band: the paper's mean +/- 2 std, or +/- 5% of the paper's expert-minus-random range
+    (Table 1), whichever is wider.
+    """
     paper = paper_results()
     t1 = paper[paper.source == "Table 1"].set_index(["task", "algo"])["mean"]
-    paper = paper[paper.source == "Table 3"]
+    paper = paper[paper.source == "Table 3"].copy()
+    paper["band"] = [max(2 * (p.std if pd.notna(p.std) else 0.0),
+                         0.05 * abs(t1[(p.task, "expert")] - t1[(p.task, "random")]))
+                     for p in paper.itertuples()]  # fmt: skip
+    return paper
+
+
+def table3(runs: pd.DataFrame) -> pd.DataFrame:
+    """Every Table 3 cell of the paper: ours (mean +/- std across runs), the paper's, flags."""
     rows = []
-    for p in paper.itertuples():
-        # The band a reproduction should land in: the paper's mean +/- 2 std, or +/- 5% of the
-        # paper's expert-minus-random range, whichever is wider.
-        band = max(2 * (p.std if pd.notna(p.std) else 0.0),
-                   0.05 * abs(t1[(p.task, "expert")] - t1[(p.task, "random")]))  # fmt: skip
+    for p in paper_cells().itertuples():
+        band = p.band
         t = TASKS[p.task]
         sel = runs[(runs.task == p.task) & (runs.algo == p.algo)
                    & (runs.trajectories == p.trajectories)
@@ -449,6 +460,33 @@ def figures(runs: pd.DataFrame, t1: pd.DataFrame, t3: pd.DataFrame, results: Pat
     return written
 
 
+def _aggregates(runs: pd.DataFrame, t1: pd.DataFrame, out: Path) -> tuple[str, list[Path]]:
+    """``aggregate.md/.csv`` and ``aggregate.png`` with rliable, or a line saying why not."""
+    if not aggregate.available():
+        return "Not computed: `pip install 'imitate[stats]'` installs rliable.", []
+    p = paper_results()
+    p = p[p.source == "Table 1"].set_index(["task", "algo"])["mean"]
+    bounds = {r.task: (float(r.random_mean), float(p[(r.task, "expert")]))
+              for r in t1.itertuples() if not np.isnan(r.random_mean)}  # fmt: skip
+    sc = aggregate.scores(runs, bounds, {n: t.dataset_sizes for n, t in TASKS.items()})
+    if not len(sc):
+        return "No run to aggregate yet.", []
+    table, better = aggregate.aggregate_table(sc), aggregate.improvement_table(sc)
+    atomic_write_bytes(out / "aggregate.csv", table.to_csv(index=False).encode())
+    atomic_write_bytes(out / "aggregate_improvement.csv", better.to_csv(index=False).encode())
+    md = _markdown(table.round(3)) + "\n\n" + _markdown(better.round(3))
+    atomic_write_bytes(out / "aggregate.md", ("# Aggregates (rliable)\n\n" + md + "\n").encode())
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig = aggregate.aggregate_figure(sc, plt)
+    figs = _save(fig, out, "aggregate") if fig is not None else []
+    plt.close(fig)
+    return md, figs
+
+
 def _budget_bounds(t1: pd.DataFrame) -> dict[str, tuple[float, float, float]]:
     """MuJoCo task -> (our random, paper random, paper expert), for the budget curves."""
     p = paper_results()
@@ -598,6 +636,8 @@ def write_report(results: Path, out: Path | None = None, root: str = "runs") -> 
         _write_table(out, "budget", budget) if len(budget) else "No run has budget curves yet."
     )
     figs += _budget_figure(curves, bounds, out)
+    md_aggregate, agg_figs = _aggregates(runs, t1, out)
+    figs += agg_figs
     cost = cost_table(results, runs)
     md_cost = _write_table(out, "cost", cost)
     sweeps, sweep_s = sweeps_table(results, root)
@@ -659,6 +699,15 @@ def write_report(results: Path, out: Path | None = None, root: str = "runs") -> 
         "What a user with a fifth or half of the compute can expect:",
         "",
         md_budget,
+        "",
+        "## Aggregates over tasks, with 95% stratified-bootstrap intervals (rliable)",
+        "",
+        "Each run's score is (return - our random) / (paper expert - our random). Mean, "
+        "median, interquartile mean and optimality gap over runs x tasks, per block and "
+        "dataset-size level, and the probability that GAIL improves on each other algorithm "
+        "(`aggregate.md`, `aggregate.png`).",
+        "",
+        md_aggregate,
         "",
         "## Compute: measured time per run, and the paper blocks at that rate",
         "",

@@ -14,7 +14,6 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import json
-import math
 import os
 import platform
 import time
@@ -49,8 +48,12 @@ from imitate.tasks import (
 )
 
 PRESETS = ("paper", "quick", "smoke")
-QUICK_FRACTION = 5  # quick: 1/5 of Table 2's iterations, 3 seeds
-QUICK_SEEDS = 3
+QUICK_SEEDS = 1
+"""quick: one run of the smallest and largest dataset sizes at the paper's whole budget.
+
+Issue 17: at 1/5 of Table 2's iterations GAIL on CartPole has not settled (its committed paper
+runs sit between 50 and 160 at iteration 50 and reach 200 from about iteration 200), so a
+first run at that budget contradicted the paper; sizes and seeds are cut instead."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -69,6 +72,8 @@ class Job:
     batch_size: int | None = None
     root: str = "runs"
     backend: str = "gymnasium"
+    tensorboard: str | None = None
+    """``--tensorboard`` root: the job's scalars go under it, at its results path."""
 
     @property
     def label(self) -> str:
@@ -126,9 +131,9 @@ def grid(
     """The runs of ``preset`` for ``tasks`` and ``algos`` (experts not included).
 
     ``paper``: Table 2 budgets, the appendix's dataset sizes and runs per configuration
-    (7 / 5 / 1), and for Reacher BC plus GAIL at lambda 0, 1e-3, 1e-2.  ``quick``: 1/5 of the
-    TRPO iterations and 3 seeds.  ``smoke``: 2 iterations of 500 pairs, 1 seed, the smallest
-    and largest dataset sizes, for tests.
+    (7 / 5 / 1), and for Reacher BC plus GAIL at lambda 0, 1e-3, 1e-2.  ``quick``: the paper's
+    budget, one run of the smallest and largest dataset sizes.  ``smoke``: 2 iterations of 500
+    pairs, 1 seed, the smallest and largest dataset sizes, for tests.
     """
     if preset not in PRESETS:
         raise ImitateError(f"unknown preset {preset!r}; choose one of: {', '.join(PRESETS)}")
@@ -144,7 +149,8 @@ def grid(
         n_seeds = (
             seeds or {"paper": t.seeds, "quick": min(QUICK_SEEDS, t.seeds), "smoke": 1}[preset]
         )
-        sizes = t.dataset_sizes if preset != "smoke" else (t.dataset_sizes[0], t.dataset_sizes[-1])
+        ends = (t.dataset_sizes[0], t.dataset_sizes[-1])
+        sizes = t.dataset_sizes if preset == "paper" else ends
         for algo, lam in table3_variants(name, algos):
             for k in sizes:
                 for s in range(n_seeds):
@@ -154,13 +160,9 @@ def grid(
 
 
 def _preset_budget(t: Task, algo: str, preset: str) -> tuple[int | None, int | None]:
-    if preset == "paper":
-        return None, None
     if preset == "smoke":
         return (50, None) if algo == "bc" else (2, 500)
-    if algo == "bc":
-        return None, None  # BC is cheap: the paper's steps
-    return math.ceil(t.imitation_iters / QUICK_FRACTION), None
+    return None, None  # paper and quick: Table 2's budget
 
 
 def expert_job(task: str, preset: str, backend: str = "gymnasium") -> Job:
@@ -323,6 +325,7 @@ def execute(
     if deadline is not None and not deadline.fits(job):
         return {"job": job, "status": "deferred", "wall_s": 0.0}
     stop = deadline.passed if deadline is not None else None
+    board = Path(job.tensorboard) if job.tensorboard else None
     try:
         if job.kind == "expert":
             from imitate.expert import train_expert
@@ -330,7 +333,7 @@ def execute(
             seed = recorded_seed(out, job.seed)  # resume an expert at the seed it was made with
             record = train_expert(get_task(job.task), results, seed, job.iterations,
                                   job.batch_size, backend=job.backend,
-                                  stop=stop)  # fmt: skip
+                                  stop=stop, tensorboard=board)  # fmt: skip
         else:
             from imitate.imitation import run
 
@@ -339,7 +342,7 @@ def execute(
             )  # a run of another budget or dataset in this place: this sweep's replaces it
             record = run(get_task(job.task), job.algo, job.trajectories, job.seed, results,
                          job.iterations, job.batch_size, job.causal_entropy, None,
-                         force or stale, job.root, job.backend, stop)  # fmt: skip
+                         force or stale, job.root, job.backend, stop, board)  # fmt: skip
         (out / "failed.json").unlink(missing_ok=True)
         st = "skipped" if record.get("reused") else "done"  # finished meanwhile elsewhere
         return {"job": job, "status": st, "mean": record["mean"], "std": record["std"],
@@ -434,6 +437,7 @@ def sweep(
     backend: str = "gymnasium",
     invocation: dict[str, Any] | None = None,
     until: float | None = None,
+    tensorboard: Path | None = None,
 ) -> dict[str, int]:
     """Run the whole pipeline for the grid; returns counts of done / failed / locked jobs.
 
@@ -444,6 +448,8 @@ def sweep(
     (``stopped``), for the next invocation to resume.
     """
     runs = grid(tasks, algos, preset, seeds, backend)
+    if tensorboard is not None:  # scalars of every job also go to TensorBoard (local executor)
+        runs = [dataclasses.replace(j, tensorboard=str(tensorboard)) for j in runs]
     counts = {"done": 0, "failed": 0, "locked": 0, "skipped": 0, "deferred": 0, "stopped": 0}
     t0 = time.monotonic()
     steps_done = [0]
@@ -474,7 +480,9 @@ def sweep(
         speed = f", {rate:,.0f} env steps/s overall" if rate > 0 else ""  # BC trains on no env
         report(f"[{finished}/{total}] {job.label}: {msg} ({res['wall_s']:.0f}s{speed})")
 
-    experts = [expert_job(t, preset, backend) for t in tasks]
+    experts = [dataclasses.replace(expert_job(t, preset, backend),
+                                   tensorboard=str(tensorboard) if tensorboard else None)
+               for t in tasks]  # fmt: skip
     todo_experts = [j for j in experts if status(j, results) != "done"]
     todo_runs = [j for j in runs if force or status(j, results) != "done"]
     counts["skipped"] = skipped_before = len(runs) - len(todo_runs)

@@ -30,10 +30,12 @@ ALLOWED = {
         "tasks",
         "trpo",
     },  # fmt: skip
+    "minari_io": {"demos", "envs", "expert", "rollout", "runs", "tasks"},
     "sweep": {"runs", "tasks", "imitation", "expert", "demos"},
     "study": set(),
     "curves": set(),
-    "report": {"curves", "runs", "study", "tasks"},
+    "aggregate": set(),
+    "report": {"aggregate", "curves", "runs", "study", "tasks"},
 }
 HEAVY = {"torch", "gymnasium", "mujoco"}
 
@@ -60,5 +62,5 @@ def test_imports_point_downward():
 def test_nothing_imports_cli_and_registry_is_light():
     for path in PKG.glob("*.py"):
         assert "imitate.cli" not in _imports(path) or path.name == "__main__.py"
-    for light in ("tasks", "config", "runs", "study", "curves", "report"):
+    for light in ("tasks", "config", "runs", "study", "curves", "aggregate", "report"):
         assert not {n.split(".")[0] for n in _imports(PKG / f"{light}.py")} & HEAVY

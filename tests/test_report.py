@@ -68,7 +68,8 @@ def test_table3_cells_by_hand(tmp_path):
         _run(tmp_path, "acrobot", "bc", 1, s, [m - 1.0, m + 1.0], iterations=1001)
     _run(tmp_path, "cartpole", "gail", 4, 0, [180.0, 190.0, 200.0])  # a cell with one run
     _run(tmp_path, "cartpole", "fem", 4, 0, [150.0], iterations=30)  # a smaller budget
-    t3 = report.table3(report.collect(tmp_path).runs).set_index(["task", "algo", "trajectories"])
+    t3 = report.table3(report.collect(tmp_path).runs)
+    t3 = t3[t3.causal_entropy == 0].set_index(["task", "algo", "trajectories"])  # unique keys
     acro = t3.loc[("acrobot", "bc", 1)]
     assert acro["runs"] == 7 and acro["flags"] == ""
     # band: max(2 x 36.10, 5% of the paper's expert - random = 0.05 x 124.75)

@@ -1,0 +1,181 @@
+"""Reliable aggregates over tasks with ``rliable`` (issue 17; Agarwal et al., NeurIPS 2021).
+
+A run's score is its mean return scaled by Table 1: (return - our random) / (paper expert - our
+random), so 0 is the random policy and 1 the paper's expert.  Per block (classic control;
+MuJoCo), algorithm and dataset-size level (the smallest, 2nd, 3rd and largest size of each
+task; a task with three sizes has no 3rd), the scores form a runs x tasks matrix, and
+``rliable`` gives the mean, median, IQM and optimality gap with stratified-bootstrap 95%
+intervals, and the probability that GAIL improves on each other algorithm.  A matrix of one run
+per task gets point estimates only: a bootstrap over one run would give a fake interval.
+``rliable`` is optional (``pip install 'imitate[stats]'``); without it this module says so.
+"""
+
+from __future__ import annotations
+
+import warnings
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+BLOCKS = {"classic control": ("cartpole", "acrobot", "mountaincar"),
+          "MuJoCo": ("reacher", "halfcheetah", "hopper", "walker", "ant", "humanoid")}  # fmt: skip
+LEVELS = ("smallest", "2nd", "3rd", "largest")
+METRICS = ("mean", "median", "IQM", "optimality gap")
+# arch 7.2 warns that rliable passes ``random_state``; the pinned pair works (README)
+warnings.filterwarnings("ignore", message="random_state is deprecated", category=FutureWarning)
+REPS = 2000
+"""Bootstrap resamples (rliable's examples use 2,000 for probability of improvement)."""
+
+
+def level(sizes: tuple[int, ...], k: int) -> str:
+    """The size level of dataset size ``k`` among a task's ``sizes``."""
+    i = sizes.index(k)
+    return LEVELS[-1] if i == len(sizes) - 1 else LEVELS[i]
+
+
+def scores(runs: pd.DataFrame, bounds: dict[str, tuple[float, float]],
+           sizes: dict[str, tuple[int, ...]]) -> pd.DataFrame:  # fmt: skip
+    """Per run: block, level and scaled score.  ``bounds``: task -> (our random, paper expert).
+
+    Table 3's variants only: Reacher's GAIL enters at lambda = 0.
+    """
+    rows = []
+    for r in runs[runs.causal_entropy.astype(float) == 0.0].itertuples():
+        block = next((b for b, ts in BLOCKS.items() if r.task in ts), None)
+        if block is None or r.task not in bounds or r.trajectories not in sizes[r.task]:
+            continue
+        lo, hi = bounds[r.task]
+        rows.append({"block": block, "task": r.task, "algo": r.algo, "seed": r.seed,
+                     "level": level(sizes[r.task], r.trajectories),
+                     "score": (r.mean_return - lo) / (hi - lo)})  # fmt: skip
+    return pd.DataFrame(rows, columns=["block", "task", "algo", "seed", "level", "score"])
+
+
+def matrix(sc: pd.DataFrame, tasks: list[str] | None = None) -> tuple[np.ndarray, list[str]]:
+    """(runs x tasks) scores of one block, algorithm and level, and the tasks used.
+
+    The first n seeds of each task, n the fewest any task has, over ``tasks`` (default: every
+    task with a run).
+    """
+    tasks = tasks or sorted(sc.task.unique())
+    cols = [sc[sc.task == t].sort_values("seed").score.to_numpy() for t in tasks]
+    n = min((len(c) for c in cols), default=0)
+    return (np.stack([c[:n] for c in cols], axis=1) if n else np.zeros((0, 0))), tasks
+
+
+def _aggregate(x: np.ndarray) -> np.ndarray:
+    from rliable import metrics
+
+    return np.array([metrics.aggregate_mean(x), metrics.aggregate_median(x),
+                     metrics.aggregate_iqm(x), metrics.aggregate_optimality_gap(x)])  # fmt: skip
+
+
+def aggregate_table(sc: pd.DataFrame, seed: int = 0) -> pd.DataFrame:
+    """Per block, algorithm and level: run and task counts, each metric with its 95% CI."""
+    from rliable import library as rly
+
+    rows = []
+    for (block, algo, lev), g in sc.groupby(["block", "algo", "level"], sort=False):
+        x, tasks = matrix(g)
+        row: dict[str, Any] = {"block": block, "level": lev, "algo": algo,
+                               "tasks": len(tasks), "runs_per_task": len(x)}  # fmt: skip
+        if len(x) >= 2:
+            point, ci = rly.get_interval_estimates(
+                {algo: x}, _aggregate, reps=REPS, random_state=np.random.RandomState(seed)
+            )
+            for i, m in enumerate(METRICS):
+                row[m] = float(point[algo][i])
+                row[f"{m} CI"] = f"[{ci[algo][0, i]:.3f}, {ci[algo][1, i]:.3f}]"
+        elif len(x) == 1:
+            for i, m in enumerate(METRICS):
+                row[m] = float(_aggregate(x)[i])
+                row[f"{m} CI"] = "one run per task: no interval"
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def improvement_table(sc: pd.DataFrame, seed: int = 0) -> pd.DataFrame:
+    """P(GAIL > X) with its 95% CI, per block, level and other algorithm, on shared tasks."""
+    from rliable import library as rly
+    from rliable import metrics
+
+    rows = []
+    for (block, lev), g in sc.groupby(["block", "level"], sort=False):
+        for other in (a for a in sorted(g.algo.unique()) if a != "gail"):
+            tasks = sorted(set(g[g.algo == "gail"].task) & set(g[g.algo == other].task))
+            if not tasks:
+                continue
+            x, _ = matrix(g[g.algo == "gail"], tasks)
+            y, _ = matrix(g[g.algo == other], tasks)
+            n = min(len(x), len(y))
+            row = {"block": block, "level": lev, "pair": f"GAIL > {other.upper()}",
+                   "tasks": len(tasks), "runs_per_task": n}  # fmt: skip
+            if n >= 2:
+                pair = {"p": (x[:n], y[:n])}
+                point, ci = rly.get_interval_estimates(
+                    pair, metrics.probability_of_improvement, reps=REPS,
+                    random_state=np.random.RandomState(seed))  # fmt: skip
+                lo, hi = np.ravel(ci["p"])[:2]
+                row["P(improvement)"] = float(np.ravel(point["p"])[0])
+                row["CI"] = f"[{lo:.3f}, {hi:.3f}]"
+            elif n == 1:
+                row["P(improvement)"] = float(metrics.probability_of_improvement(x[:1], y[:1]))
+                row["CI"] = "one run per task: no interval"
+            rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def aggregate_figure(sc: pd.DataFrame, plt: Any, seed: int = 0) -> Any | None:
+    """rliable-style interval plots of IQM per level, and performance profiles, per block."""
+    from rliable import library as rly
+
+    blocks = [b for b in BLOCKS if (sc.block == b).any()]
+    if not blocks:
+        return None
+    fig, axes = plt.subplots(len(blocks), 2, figsize=(10, 3.2 * len(blocks)), squeeze=False)
+    colors = {"bc": "tab:blue", "fem": "tab:orange", "gtal": "tab:green", "gail": "tab:red"}
+    tau = np.linspace(-0.2, 1.2, 57)
+    for row, block in zip(axes, blocks, strict=True):
+        g = sc[sc.block == block]
+        ax = row[0]
+        levels = [lv for lv in LEVELS if (g.level == lv).any()]
+        for j, algo in enumerate(a for a in colors if (g.algo == a).any()):
+            for i, lev in enumerate(levels):
+                x, _ = matrix(g[(g.algo == algo) & (g.level == lev)])
+                if not len(x):
+                    continue
+                yv = i + 0.15 * (j - 1.5)
+                est = float(_aggregate(x)[2])
+                if len(x) >= 2:
+                    _, ci = rly.get_interval_estimates(
+                        {algo: x}, lambda s: np.array([_aggregate(s)[2]]), reps=REPS,
+                        random_state=np.random.RandomState(seed))  # fmt: skip
+                    ax.plot(ci[algo][:, 0], [yv, yv], color=colors[algo], lw=4, alpha=0.6)
+                ax.plot([est], [yv], "|", color=colors[algo], ms=10,
+                        label=algo.upper() if i == 0 else None)  # fmt: skip
+        ax.set(yticks=range(len(levels)), yticklabels=levels, xlabel="IQM of scaled score",
+               title=f"{block}: IQM with 95% CI (a tick alone: one run per task)")  # fmt: skip
+        ax.legend(fontsize=7)
+        ax = row[1]
+        for algo, c in colors.items():
+            sel = g[g.algo == algo]
+            if not len(sel):
+                continue
+            x = sel.score.to_numpy()[:, None]
+            dist, _ = rly.create_performance_profile({algo: x}, tau)
+            ax.plot(tau, dist[algo], color=c, label=algo.upper())
+        ax.set(xlabel="scaled score τ", ylabel="fraction of runs > τ",
+               title=f"{block}: performance profile (all sizes)")  # fmt: skip
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def available() -> bool:
+    """Whether ``rliable`` can be imported."""
+    try:
+        import rliable  # noqa: F401
+    except ImportError:
+        return False
+    return True

@@ -1,0 +1,55 @@
+"""Issue 17: rliable aggregates over tasks (mean, median, IQM, optimality gap, P(improvement))."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from imitate import aggregate
+from imitate.tasks import TASKS
+
+SIZES = {n: t.dataset_sizes for n, t in TASKS.items()}
+BOUNDS = {"cartpole": (20.0, 200.0), "acrobot": (-200.0, -75.25), "hopper": (19.24, 3571.38)}
+
+
+def _runs(rows):
+    return pd.DataFrame(rows, columns=["task", "algo", "trajectories", "seed", "causal_entropy",
+                                       "mean_return"])  # fmt: skip
+
+
+def test_scores_levels_and_matrix_by_hand():
+    runs = _runs([("cartpole", "gail", 1, 0, 0.0, 200.0), ("cartpole", "gail", 1, 1, 0.0, 110.0),
+                  ("acrobot", "gail", 1, 0, 0.0, -75.25), ("hopper", "bc", 25, 0, 0.0, 19.24),
+                  ("cartpole", "gail", 7, 0, 0.0, 200.0)])  # fmt: skip
+    sc = aggregate.scores(runs, BOUNDS, SIZES)
+    assert sc.score.tolist() == [1.0, 0.5, 1.0, 0.0, 1.0]
+    assert sc.level.tolist() == ["smallest", "smallest", "smallest", "largest", "3rd"]
+    assert sc.block.tolist()[3] == "MuJoCo"
+    x, tasks = aggregate.matrix(sc[(sc.algo == "gail") & (sc.level == "smallest")])
+    assert tasks == ["acrobot", "cartpole"] and x.tolist() == [[1.0, 1.0]]  # 1 run: the fewest
+    assert aggregate.level((80, 160, 240), 160) == "2nd"
+    assert aggregate.level((80, 160, 240), 240) == "largest"
+
+
+def test_intervals_from_rliable_and_single_runs_get_none():
+    pytest.importorskip("rliable")
+    rng = np.random.default_rng(0)
+    rows = [
+        (t, a, 1, s, 0.0, float(v))
+        for t in ("cartpole", "acrobot")
+        for s in range(7)
+        for a, v in (("gail", BOUNDS[t][1]), ("bc", BOUNDS[t][0] + rng.uniform(0, 1)))
+    ]
+    rows += [("hopper", "gail", 4, 0, 0.0, 3571.38), ("hopper", "bc", 4, 0, 0.0, 19.24)]
+    sc = aggregate.scores(_runs(rows), BOUNDS, SIZES)
+    table = aggregate.aggregate_table(sc).set_index(["block", "algo"])
+    gail = table.loc[("classic control", "gail")]
+    assert (gail.tasks, gail.runs_per_task) == (2, 7)
+    assert gail["mean"] == gail["IQM"] == gail["median"] == 1.0  # every GAIL run at the expert
+    assert gail["optimality gap"] == 0.0 and gail["mean CI"] == "[1.000, 1.000]"
+    bc = table.loc[("classic control", "bc")]
+    lo, hi = (float(v) for v in bc["IQM CI"].strip("[]").split(","))
+    assert lo <= bc["IQM"] <= hi and lo < hi
+    assert table.loc[("MuJoCo", "gail")]["mean CI"] == "one run per task: no interval"
+    better = aggregate.improvement_table(sc).set_index(["block", "pair"])
+    assert better.loc[("classic control", "GAIL > BC")]["P(improvement)"] == 1.0
+    assert better.loc[("MuJoCo", "GAIL > BC")]["CI"] == "one run per task: no interval"
