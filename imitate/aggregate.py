@@ -92,7 +92,16 @@ def aggregate_table(sc: pd.DataFrame, seed: int = 0) -> pd.DataFrame:
                 row[m] = float(_aggregate(x)[i])
                 row[f"{m} CI"] = "one run per task: no interval"
         rows.append(row)
-    return pd.DataFrame(rows)
+    return _ordered(pd.DataFrame(rows), "algo")
+
+
+def _ordered(df: pd.DataFrame, last: str) -> pd.DataFrame:
+    """Rows by block, then ``last``, then size level smallest -> largest."""
+    if not len(df):
+        return df
+    rank = {b: i for i, b in enumerate(BLOCKS)}
+    keys = df.assign(_b=df.block.map(rank), _l=df.level.map(LEVELS.index))
+    return keys.sort_values(["_b", last, "_l"]).drop(columns=["_b", "_l"]).reset_index(drop=True)
 
 
 def improvement_table(sc: pd.DataFrame, seed: int = 0) -> pd.DataFrame:
@@ -123,7 +132,7 @@ def improvement_table(sc: pd.DataFrame, seed: int = 0) -> pd.DataFrame:
                 row["P(improvement)"] = float(metrics.probability_of_improvement(x[:1], y[:1]))
                 row["CI"] = "one run per task: no interval"
             rows.append(row)
-    return pd.DataFrame(rows)
+    return _ordered(pd.DataFrame(rows), "pair")
 
 
 def aggregate_figure(sc: pd.DataFrame, plt: Any, seed: int = 0) -> Any | None:

@@ -474,7 +474,11 @@ def _aggregates(runs: pd.DataFrame, t1: pd.DataFrame, out: Path) -> tuple[str, l
     table, better = aggregate.aggregate_table(sc), aggregate.improvement_table(sc)
     atomic_write_bytes(out / "aggregate.csv", table.to_csv(index=False).encode())
     atomic_write_bytes(out / "aggregate_improvement.csv", better.to_csv(index=False).encode())
-    md = _markdown(table.round(3)) + "\n\n" + _markdown(better.round(3))
+    md = (
+        _markdown(table.round(3))
+        + "\n\n"
+        + (_markdown(better.round(3)) if len(better) else "No GAIL run to compare with yet.")
+    )
     atomic_write_bytes(out / "aggregate.md", ("# Aggregates (rliable)\n\n" + md + "\n").encode())
     import matplotlib
 
