@@ -318,6 +318,13 @@ def run_all_cmd(
         ),
     ] = None,
     tensorboard: TensorBoardOpt = None,
+    interleave: Annotated[
+        bool,
+        typer.Option(
+            help="Every task's smallest and largest sizes first, task by task, "
+            "instead of one task's whole block after another."
+        ),
+    ] = False,
 ) -> None:
     """Run the whole pipeline: missing experts, datasets, then every run of the grid."""
     import os
@@ -350,7 +357,7 @@ def run_all_cmd(
     t0 = time.monotonic()
     counts = sweep.sweep(task_list, algo_list, preset, results, ex, seeds, force, typer.echo,
                          backend, {"jobs": run_jobs, "executor": executor, "until": until},
-                         stop_at, tensorboard)  # fmt: skip
+                         stop_at, tensorboard, interleave)  # fmt: skip
     from imitate.report import paper_cells, write_report
 
     paper = {(p.task, p.trajectories, p.algo, float(p.causal_entropy)): p

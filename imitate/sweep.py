@@ -159,6 +159,31 @@ def grid(
     return jobs
 
 
+def interleave(jobs: list[Job]) -> list[Job]:
+    """The same jobs, ordered so that every task has its smallest and largest cells early.
+
+    By seed, then dataset size (smallest, largest, then the rest ascending), then task and
+    algorithm in grid order: HalfCheetah k=4, Hopper k=4, ..., then every task's k=25, ... (the
+    order issue 14 asks of the MuJoCo program).
+    """
+    tasks = list(dict.fromkeys(j.task for j in jobs))
+    algos = list(dict.fromkeys(j.algo for j in jobs))
+
+    def rank(j: Job) -> tuple[int, int, int, int, int, float]:
+        sizes = TASKS[j.task].dataset_sizes
+        order = [sizes[0], sizes[-1], *sizes[1:-1]]
+        return (
+            j.seed,
+            order.index(j.trajectories) if j.trajectories in order else len(order),
+            tasks.index(j.task),
+            algos.index(j.algo),
+            j.trajectories,
+            j.causal_entropy,
+        )
+
+    return sorted(jobs, key=rank)
+
+
 def _preset_budget(t: Task, algo: str, preset: str) -> tuple[int | None, int | None]:
     if preset == "smoke":
         return (50, None) if algo == "bc" else (2, 500)
@@ -438,6 +463,7 @@ def sweep(
     invocation: dict[str, Any] | None = None,
     until: float | None = None,
     tensorboard: Path | None = None,
+    interleaved: bool = False,
 ) -> dict[str, int]:
     """Run the whole pipeline for the grid; returns counts of done / failed / locked jobs.
 
@@ -445,9 +471,12 @@ def sweep(
     which options, what it did), rewritten after every finished job.  ``until`` (a
     ``time.time()``) is ``run-all --until``: jobs expected to end after it are not started
     (``deferred``), and TRPO runs and experts still going at it stop with their checkpoints
-    (``stopped``), for the next invocation to resume.
+    (``stopped``), for the next invocation to resume.  ``interleaved`` runs the grid in the
+    order of ``interleave``.
     """
     runs = grid(tasks, algos, preset, seeds, backend)
+    if interleaved:
+        runs = interleave(runs)
     if tensorboard is not None:  # scalars of every job also go to TensorBoard (local executor)
         runs = [dataclasses.replace(j, tensorboard=str(tensorboard)) for j in runs]
     counts = {"done": 0, "failed": 0, "locked": 0, "skipped": 0, "deferred": 0, "stopped": 0}

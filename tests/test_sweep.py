@@ -277,3 +277,14 @@ def test_a_dataset_from_an_earlier_expert_is_resampled(tmp_path, cartpole_result
     again = (data / "demos.npz").stat().st_mtime_ns
     sweep.ensure_dataset("cartpole", cartpole_results)  # now current: left alone
     assert (data / "demos.npz").stat().st_mtime_ns == again
+
+
+def test_interleave_puts_every_tasks_end_sizes_first():
+    tasks = ["halfcheetah", "hopper", "walker", "ant"]
+    jobs = sweep.interleave(sweep.grid(tasks, ["gail"], "paper", seeds=1))
+    assert [(j.task, j.trajectories) for j in jobs[:8]] == [
+        (t, k) for k in (4, 25) for t in tasks]  # fmt: skip
+    assert [j.trajectories for j in jobs[8:]] == [11] * 4 + [18] * 4
+    assert sorted(jobs, key=lambda j: j.label) == sorted(
+        sweep.grid(tasks, ["gail"], "paper", seeds=1), key=lambda j: j.label
+    )  # the same jobs
