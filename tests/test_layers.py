@@ -64,3 +64,18 @@ def test_nothing_imports_cli_and_registry_is_light():
         assert "imitate.cli" not in _imports(path) or path.name == "__main__.py"
     for light in ("tasks", "config", "runs", "study", "curves", "aggregate", "report"):
         assert not {n.split(".")[0] for n in _imports(PKG / f"{light}.py")} & HEAVY
+
+
+def test_readme_architecture_names_every_module():
+    readme = (PKG.parent / "README.md").read_text()
+    section = readme.split("## Architecture", 1)[1].split("\n## ", 1)[0]
+    for path in PKG.glob("*.py"):
+        if path.stem != "__init__":
+            assert f"`{path.stem}`" in section, f"README's architecture lacks {path.stem}"
+
+
+def test_every_module_has_a_row_in_the_layer_table():
+    top = {"__init__", "__main__", "cli"}  # the interface may import anything
+    missing = {p.stem for p in PKG.glob("*.py")} - set(ALLOWED) - top
+    assert not missing, f"modules without a layer: {missing}"
+    assert all((PKG / f"{m}.py").exists() for m in ALLOWED), "the table names a missing module"
