@@ -258,7 +258,9 @@ def sample_data_cmd(
 @app.command("run")
 @clean_errors
 def run_cmd(
-    algo: Annotated[str, typer.Argument(help="bc, fem, gtal or gail.")],
+    algo: Annotated[
+        str, typer.Argument(help="bc, fem, gtal, gail, an installed plug-in, or MODULE:CLASS.")
+    ],
     task: Annotated[str, typer.Argument(help="Task name.")],
     trajectories: Annotated[int, typer.Option(help="Dataset size k (expert trajectories).")],
     seed: Annotated[int, typer.Option(help="Run seed.")] = 0,
@@ -283,7 +285,9 @@ def run_cmd(
 
     record = run(t, algo, trajectories, seed, results, iterations, batch_size, causal_entropy,
                  set_ or [], force, backend=backend, tensorboard=tensorboard)  # fmt: skip
-    out = run_dir(results, task, algo, trajectories, seed, causal_entropy)
+    from imitate.algorithms import resolve
+
+    out = run_dir(results, task, resolve(algo).name, trajectories, seed, causal_entropy)
     typer.echo(
         f"{algo} {task} k={trajectories} seed={seed}: {record['mean']:.2f} +/- {record['std']:.2f}"
         f" over {record['episodes']} deterministic rollouts -> {out}"
@@ -296,7 +300,9 @@ def run_all_cmd(
     tasks: Annotated[
         str, typer.Option(help="Tasks or groups (classic, reacher, mujoco, all), comma-separated.")
     ] = "cartpole",
-    algos: Annotated[str, typer.Option(help="Algorithms, comma-separated.")] = "bc,fem,gtal,gail",
+    algos: Annotated[
+        str, typer.Option(help="Algorithms, comma-separated (built in, plug-ins, MODULE:CLASS).")
+    ] = "bc,fem,gtal,gail",
     preset: Annotated[
         str, typer.Option(help="paper, quick (paper budget, 1 run at the end sizes) or smoke.")
     ] = "quick",

@@ -77,6 +77,29 @@ class TRPOConfig:
         return self.iterations * self.batch_size
 
 
+@dataclass(frozen=True, slots=True)
+class GAILConfig:
+    """GAIL's discriminator (SPEC.md section 4; Ho's ``TransitionClassifier``)."""
+
+    hidden: tuple[int, ...] = (100, 100)
+    """Hidden layers, tanh (``--reward_hidden_spec``)."""
+    lr: float = 0.01
+    """Adam learning rate, one full-batch step per iteration (``--reward_lr``)."""
+    ent_reg: float = 0.001
+    """Bonus on the outputs' Bernoulli entropy (``--reward_ent_reg_weight``; not in the paper)."""
+
+
+def with_algo_defaults(config: dict[str, Any]) -> dict[str, Any]:
+    """A stored run config with the algorithm's config filled in where it predates recording it.
+
+    GAIL runs record ``gail`` (``GAILConfig``) since issue 16; older ones ran the defaults.
+    """
+    if config.get("algo") == "gail":
+        return {**config, "gail": {**json.loads(json.dumps(to_dict(GAILConfig()))),
+                                   **(config.get("gail") or {})}}  # fmt: skip
+    return config
+
+
 def with_trpo_defaults(trpo: dict[str, Any]) -> dict[str, Any]:
     """A stored TRPO config with fields added since it was written set to their defaults.
 

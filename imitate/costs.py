@@ -1,42 +1,34 @@
 """Cost learners: the one part of the TRPO loop that differs between experts, FEM, GTAL and GAIL.
 
 Internally we maximise a reward r = -c.  A learner gives the reward of each pair of a batch and
-updates itself on that batch after the policy step (the order of SPEC.md section 4).  Ho's names
-map onto ours as ``ga -> gail``, ``l2ball -> fem``, ``simplex -> gtal``, ``bclone -> bc``.
+updates itself on that batch after the policy step (the order of SPEC.md section 4; the protocol
+is ``trpo.CostLearner``).  Ho's names map onto ours as ``ga -> gail``, ``l2ball -> fem``,
+``simplex -> gtal``, ``bclone -> bc``.  Each built-in learner is made from a task and its demos
+as the registry (``algorithms``) asks: ``FEMCost(task, demos, seed)``, ``GTALCost(...)``,
+``GAILCost.for_task(task, demos, seed)``.
 """
 
 from __future__ import annotations
 
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 import torch
 import torch.nn.functional as F
 
+from imitate.config import GAILConfig
 from imitate.nets import Standardizer, mlp
 from imitate.rollout import Batch
 
+if TYPE_CHECKING:
+    from imitate.tasks import Task
 
-class CostLearner(Protocol):
-    """What ``trpo.train`` needs from a cost learner."""
 
-    name: str
+class ExpertPairs(Protocol):
+    """The subsampled expert pairs a learner is built from (``demos.Demos`` has them)."""
 
-    def reward(self, batch: Batch) -> np.ndarray:
-        """Reward r = -c of every pair of ``batch``: (N,)."""
-        ...
-
-    def update(self, batch: Batch, rng: np.random.Generator) -> dict[str, float]:
-        """Fit to this batch after the policy step; return figures for ``progress.csv``."""
-        ...
-
-    def state_dict(self) -> dict[str, Any]:
-        """Everything needed to resume."""
-        ...
-
-    def load_state_dict(self, state: dict[str, Any]) -> None:
-        """Restore from ``state_dict``."""
-        ...
+    obs: np.ndarray
+    acts: np.ndarray
 
 
 class EnvReward:
@@ -124,6 +116,14 @@ class GAILCost:
         self.inputnorm.update(self._inputs(expert_obs, expert_acts))
         self.net = mlp(in_dim, hidden, act_dim if discrete else 1)
         self.opt = torch.optim.Adam(self.net.parameters(), lr=lr, betas=(0.9, 0.999), eps=1e-8)
+
+    @classmethod
+    def for_task(cls, task: Task, demos: ExpertPairs, seed: int,
+                 config: GAILConfig | None = None) -> GAILCost:  # fmt: skip
+        """The paper's discriminator for ``task`` on ``demos`` (``seed``: unused; torch's)."""
+        c = config or GAILConfig()
+        return cls(demos.obs, demos.acts, task.obs_dim, task.act_dim, task.discrete,
+                   task.cuts_off_on_success, tuple(c.hidden), c.lr, c.ent_reg)  # fmt: skip
 
     def _inputs(self, obs: np.ndarray, acts: np.ndarray) -> np.ndarray:
         return obs if self.discrete else np.concatenate([obs, acts], axis=1)
@@ -278,3 +278,21 @@ class LinearCost:
         self.w = state["w"].numpy().astype(np.float64)
         self.widx = int(state["widx"])
         self.bound = 0.0 if state["bound"] is None else float(state["bound"])
+
+
+class FEMCost(LinearCost):
+    """FEM (Ho's ``l2ball``): the unit-ball linear cost of ``LinearCost``."""
+
+    def __init__(self, task: Task, demos: ExpertPairs, seed: int):
+        """FEM on ``demos`` for ``task``."""
+        super().__init__("fem", demos.obs, demos.acts, task.discrete, task.act_dim,
+                         task.cuts_off_on_success, seed)  # fmt: skip
+
+
+class GTALCost(LinearCost):
+    """GTAL (Ho's ``simplex``): the best signed basis feature of ``LinearCost``."""
+
+    def __init__(self, task: Task, demos: ExpertPairs, seed: int):
+        """GTAL on ``demos`` for ``task``."""
+        super().__init__("gtal", demos.obs, demos.acts, task.discrete, task.act_dim,
+                         task.cuts_off_on_success, seed)  # fmt: skip

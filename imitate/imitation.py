@@ -18,9 +18,9 @@ from typing import Any
 import numpy as np
 import torch
 
+from imitate.algorithms import UnknownAlgorithm, resolve
 from imitate.bc import BCConfig, train_bc
-from imitate.config import TRPOConfig, apply_overrides, to_dict
-from imitate.costs import CostLearner, GAILCost, LinearCost
+from imitate.config import GAILConfig, TRPOConfig, apply_overrides, to_dict
 from imitate.demos import Demos, data_dir, file_sha256, load_demos
 from imitate.expert import (
     BUDGET_EVAL_EPISODES,
@@ -42,7 +42,7 @@ from imitate.runs import (
     run_lock,
     write_json,
 )
-from imitate.tasks import ALGO_VERSIONS, ALGOS, Task
+from imitate.tasks import Task
 from imitate.trpo import TrainState
 
 
@@ -79,15 +79,6 @@ def imitation_config(
     return apply_overrides(cfg, overrides or [])
 
 
-def make_cost(algo: str, task: Task, demos: Demos, seed: int) -> CostLearner:
-    """The cost learner of ``algo`` on ``demos``."""
-    if algo == "gail":
-        return GAILCost(demos.obs, demos.acts, task.obs_dim, task.act_dim, task.discrete,
-                        task.cuts_off_on_success)  # fmt: skip
-    return LinearCost(algo, demos.obs, demos.acts, task.discrete, task.act_dim,
-                      task.cuts_off_on_success, seed)  # fmt: skip
-
-
 def run(
     task: Task,
     algo: str,
@@ -112,14 +103,17 @@ def run(
     and raises ``expert.RunStopped`` (``run-all --until``).  ``tensorboard``: a root directory;
     the run's ``progress.csv`` rows also go there as scalars, under the run's results path.
     """
-    if algo not in ALGOS:
-        raise ImitateError(f"unknown algorithm {algo!r}; choose one of: {', '.join(ALGOS)}")
+    try:
+        spec = resolve(algo)
+    except UnknownAlgorithm as e:
+        raise ImitateError(str(e)) from None
+    algo = spec.name
     if trajectories <= 0:
         raise ImitateError(f"--trajectories must be positive, got {trajectories}")
     if causal_entropy < 0 or not np.isfinite(causal_entropy):
         raise ImitateError(f"--causal-entropy must be a finite number >= 0, got {causal_entropy}")
-    if algo == "bc" and causal_entropy:
-        raise ImitateError("--causal-entropy applies to fem, gtal and gail, not bc")
+    if spec.trainer == "direct" and causal_entropy:
+        raise ImitateError(f"--causal-entropy applies to TRPO methods, not {algo}")
     torch.set_num_threads(1)
     demos = load_demos(results, task, trajectories)
     demos_file = data_dir(results, task.name) / "demos.npz"
@@ -130,7 +124,8 @@ def run(
         "trajectories": trajectories,
         "seed": seed,
         "causal_entropy": causal_entropy,
-        "algo_version": ALGO_VERSIONS[algo],
+        "algo_version": spec.version,
+        **({"algo_ref": spec.ref} if spec.ref and spec.ref != algo else {}),
         "env_id": task.env_id,
         "dataset": {
             "path": str(demos_file),
@@ -141,14 +136,20 @@ def run(
     }
     torch.manual_seed(seed)
     board = tensorboard / out.relative_to(results) if tensorboard is not None else None
-    if algo == "bc":
+    if spec.trainer == "direct":  # BC, the one direct trainer
         bc = BCConfig(steps=iterations or task.bc_steps, eval_every=task.bc_eval_every)
         config = {**config, "bc": to_dict(bc), "backend": backend}
         return _run_bc(out, task, demos, seed, config, bc, force, board)
     cfg = imitation_config(task, iterations, batch_size, causal_entropy, overrides, backend)
     policy = make_policy(task.obs_dim, task.act_dim, task.discrete, cfg.hidden)
     policy.obsnorm.update(demos.obs)  # --obsnorm_mode expertdata (SPEC.md section 2)
-    cost = make_cost(algo, task, demos, seed)
+    if algo == "gail":  # its discriminator's settings, recorded whole
+        config["gail"] = to_dict(GAILConfig())
+    try:
+        cost = spec.load()(task, demos, seed)
+    except TypeError as e:  # a plug-in whose constructor is not (task, demos, seed)
+        raise ImitateError(f"cannot build {spec.ref or algo} as CLASS(task, demos, seed): "
+                           f"{e}") from None  # fmt: skip
     value = ValueNet(task.obs_dim, cfg.hidden)
     # Ho's imitate_mj.py seeds the value function's obs-norm with the expert observations too
     # (``vf.update_obsnorm``, --obsnorm_mode expertdata; issue 13).

@@ -42,6 +42,18 @@ class Batch:
     """(K,) bool: the env ended the episode (otherwise the cap truncated it)."""
     final_obs: np.ndarray
     """(K, obs_dim) float32: the observation after each trajectory's last action."""
+    policy_logp: np.ndarray | None = None
+    """(N,) log pi(a|s) of the sampling policy, filled by ``trpo.train`` for cost learners that
+    set ``needs_log_prob`` (None otherwise)."""
+
+    @property
+    def next_obs(self) -> np.ndarray:
+        """(N, obs_dim) the observation after each pair (the final one at a trajectory's end)."""
+        nxt = np.empty_like(self.obs)
+        nxt[:-1] = self.obs[1:]
+        ends = self.starts + self.lengths - 1
+        nxt[ends] = self.final_obs
+        return nxt
 
     def __post_init__(self) -> None:
         n = int(self.lengths.sum())

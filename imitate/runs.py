@@ -261,9 +261,10 @@ def comparable(config: dict[str, Any]) -> dict[str, Any]:
     Drops provenance and the informational copy of the task's registry entry, and fills fields
     added in later revisions with their defaults, so older finished runs still count.
     """
-    from imitate.config import with_trpo_defaults
+    from imitate.config import with_algo_defaults, with_trpo_defaults
 
     out = {k: v for k, v in config.items() if k not in (*PROVENANCE_KEYS, *INFORMATIONAL_KEYS)}
+    out = with_algo_defaults(out)
     if "trpo" in out:
         out["trpo"] = with_trpo_defaults(out["trpo"])
     if "bc" in out:

@@ -26,6 +26,7 @@ from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
+from imitate.algorithms import UnknownAlgorithm, resolve
 from imitate.runs import (
     ImitateError,
     RunLocked,
@@ -39,7 +40,6 @@ from imitate.runs import (
 )
 from imitate.tasks import (
     ALGO_VERSIONS,
-    ALGOS,
     TASK_GROUPS,
     TASKS,
     Task,
@@ -74,6 +74,8 @@ class Job:
     backend: str = "gymnasium"
     tensorboard: str | None = None
     """``--tensorboard`` root: the job's scalars go under it, at its results path."""
+    algo_ref: str = ""
+    """A plug-in's ``MODULE:CLASS`` (or entry-point name); ``algo`` is then its ``name``."""
 
     @property
     def label(self) -> str:
@@ -137,9 +139,13 @@ def grid(
     """
     if preset not in PRESETS:
         raise ImitateError(f"unknown preset {preset!r}; choose one of: {', '.join(PRESETS)}")
+    specs = {}
     for a in algos:
-        if a not in ALGOS:
-            raise ImitateError(f"unknown algorithm {a!r}; choose one of: {', '.join(ALGOS)}")
+        try:
+            spec = resolve(a)
+        except UnknownAlgorithm as e:
+            raise ImitateError(str(e)) from None
+        specs[spec.name] = spec
     if seeds is not None and seeds <= 0:
         raise ImitateError(f"--seeds must be positive, got {seeds}")
     jobs = []
@@ -151,11 +157,13 @@ def grid(
         )
         ends = (t.dataset_sizes[0], t.dataset_sizes[-1])
         sizes = t.dataset_sizes if preset == "paper" else ends
-        for algo, lam in table3_variants(name, algos):
+        for algo, lam in table3_variants(name, list(specs)):
+            ref = specs[algo].ref if not specs[algo].in_paper else ""
             for k in sizes:
                 for s in range(n_seeds):
                     iters, batch = _preset_budget(t, algo, preset)
-                    jobs.append(Job("run", name, algo, k, s, lam, iters, batch, root, backend))
+                    jobs.append(Job("run", name, algo, k, s, lam, iters, batch, root, backend,
+                                    algo_ref=ref))  # fmt: skip
     return jobs
 
 
@@ -256,7 +264,9 @@ def staleness(path: Path, job: Job, results: Path | None = None) -> str | None:
     if any(c.get(k) != v for k, v in keys.items()):
         return "other run"
     digest = dataset_digest(results, job.task) if results is not None else None
-    why = recorded_staleness(c, ALGO_VERSIONS.get(job.algo), digest)
+    version = ALGO_VERSIONS.get(job.algo) or (resolve(job.algo_ref).version if job.algo_ref
+                                              else None)  # fmt: skip
+    why = recorded_staleness(c, version, digest)
     if why is not None:
         return why
     iters, batch = job.budget()
@@ -365,7 +375,8 @@ def execute(
             stale = (out / "config.json").exists() and not _config_matches(
                 out / "config.json", job, results
             )  # a run of another budget or dataset in this place: this sweep's replaces it
-            record = run(get_task(job.task), job.algo, job.trajectories, job.seed, results,
+            record = run(get_task(job.task), job.algo_ref or job.algo, job.trajectories, job.seed,
+                         results,
                          job.iterations, job.batch_size, job.causal_entropy, None,
                          force or stale, job.root, job.backend, stop, board)  # fmt: skip
         (out / "failed.json").unlink(missing_ok=True)

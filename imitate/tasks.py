@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from imitate.algorithms import BUILTIN
+
 
 class UnknownTaskError(KeyError):
     """A task name that is not in the registry."""
@@ -297,15 +299,9 @@ TASKS: dict[str, Task] = {
     ]
 }
 
-ALGOS = ("bc", "fem", "gtal", "gail")  # Ho's bclone, fem, simplex, ga
-ALGO_VERSIONS = {"bc": 2, "fem": 2, "gtal": 2, "gail": 2}
-"""The version of the code that shapes each algorithm's numbers, recorded in ``config.json``.
-
-Bumped by every change that alters a run's numbers, so that ``run-all`` reruns older runs.
-Version 1 (no ``algo_version`` recorded): before issue 13.  Version 2 (issue 13): BC's split is
-Ho's floor; FEM/GTAL's running bound starts at 0; the TRPO value net's obs-norm starts from the
-expert observations.
-"""
+ALGOS = tuple(n for n, spec in BUILTIN.items() if spec.in_paper)  # Ho's bclone, fem, simplex, ga
+ALGO_VERSIONS = {n: spec.version for n, spec in BUILTIN.items()}
+"""The version of the code that shapes each algorithm's numbers (``algorithms.BUILTIN``)."""
 REACHER_LAMBDAS = (0.0, 1e-3, 1e-2)  # Table 3's Reacher block (SPEC.md section 4)
 
 
@@ -316,7 +312,8 @@ def table3_variants(task: str, algos: list[str] | tuple[str, ...]) -> list[tuple
     """
     if task != "reacher":
         return [(a, 0.0) for a in algos]
-    return [(a, lam) for a in algos if a in ("bc", "gail")
+    # Reacher's paper block is BC and GAIL at three weights; a plug-in runs at weight 0
+    return [(a, lam) for a in algos if a in ("bc", "gail") or a not in BUILTIN
             for lam in (REACHER_LAMBDAS if a == "gail" else (0.0,))]  # fmt: skip
 
 

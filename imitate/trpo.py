@@ -15,14 +15,14 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from typing import Any, Protocol
 
 import numpy as np
 import torch
 from torch.nn.utils import parameters_to_vector, vector_to_parameters
 
 from imitate.config import TRPOConfig
-from imitate.costs import CostLearner
 from imitate.nets import Policy, ValueNet
 from imitate.rollout import Batch, Sampler
 
@@ -267,6 +267,35 @@ def fit_value(
     return {"vf_mse": mse_before, "vf_mse_after": mse_before - stats.improvement}
 
 
+class CostLearner(Protocol):
+    """What ``train`` needs from a cost learner (built in, ``costs``, or a plug-in).
+
+    ``reward`` gives r = -c for every pair of the batch just sampled; after the policy step,
+    ``update`` fits to that batch.  The batch has what adversarial methods need: ``obs``,
+    ``acts``, ``next_obs`` (the observation after each pair), ``terminated`` per trajectory and,
+    when the learner sets ``needs_log_prob = True``, ``policy_logp`` (log pi(a|s) of the policy
+    that sampled it, as AIRL's discriminator wants).
+    """
+
+    name: str
+
+    def reward(self, batch: Batch) -> np.ndarray:
+        """Reward r = -c of every pair of ``batch``: (N,)."""
+        ...
+
+    def update(self, batch: Batch, rng: np.random.Generator) -> dict[str, float]:
+        """Fit to this batch after the policy step; return figures for ``progress.csv``."""
+        ...
+
+    def state_dict(self) -> dict[str, Any]:
+        """Everything needed to resume."""
+        ...
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore from ``state_dict``."""
+        ...
+
+
 @dataclass
 class TrainState:
     """Everything a TRPO run carries from one iteration to the next (checkpointed whole)."""
@@ -352,6 +381,8 @@ def train(
         batch = sampler.sample(policy.actor(), seed=(seed, 2, it), min_steps=cfg.batch_size,
                                length_hint=state.length_hint or None)  # fmt: skip
         t1 = time.perf_counter()
+        if getattr(cost, "needs_log_prob", False):  # only for learners that ask (AIRL-style)
+            batch = replace(batch, policy_logp=_log_prob(policy, batch))
         rewards = cost.reward(batch)
         if cfg.causal_entropy > 0:  # bonus -lambda log pi(a|s), pre-update policy (SPEC 3)
             rewards = rewards - cfg.causal_entropy * _log_prob(policy, batch)

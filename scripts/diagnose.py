@@ -15,6 +15,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from imitate.runs import dataset_digest, recorded_staleness
+from imitate.tasks import ALGO_VERSIONS
+
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
@@ -39,7 +42,11 @@ def main() -> None:
             print(f"  {run.name}: not finished")
             continue
         ev = json.loads((run / "eval.json").read_text())
-        line = f"  {run.name}: eval {ev['mean']:.2f} +/- {ev['std']:.2f}"
+        cfg = json.loads((run / "config.json").read_text())
+        digest = dataset_digest(args.results, args.task)
+        why = recorded_staleness(cfg, ALGO_VERSIONS.get(args.algo), digest)
+        stale = f" [STALE: {why}]" if why else ""
+        line = f"  {run.name}{stale}: eval {ev['mean']:.2f} +/- {ev['std']:.2f}"
         p = pd.read_csv(run / "progress.csv")
         if "return_mean" in p:
             marks = sorted({int(f * (len(p) - 1)) for f in (0.1, 0.25, 0.5, 0.75, 1.0)})

@@ -6,22 +6,23 @@ from pathlib import Path
 PKG = Path(__file__).resolve().parent.parent / "imitate"
 # module -> the imitate modules it may import
 ALLOWED = {
-    "tasks": set(),
+    "algorithms": set(),
+    "tasks": {"algorithms"},
     "config": set(),
     "runs": {"config"},
     "envs": {"tasks"},
     "nets": {"config"},
     "rollout": {"envs", "nets", "tasks"},
-    "costs": {"rollout", "nets", "config"},
-    "trpo": {"rollout", "nets", "config", "costs"},
+    "costs": {"rollout", "nets", "config", "tasks"},
+    "trpo": {"rollout", "nets", "config"},
     "bc": {"nets"},
     "display": set(),
     "expert": {"config", "costs", "display", "nets", "rollout", "runs", "tasks", "trpo", "envs"},
     "demos": {"expert", "rollout", "runs", "tasks"},
     "imitation": {
+        "algorithms",
         "bc",
         "config",
-        "costs",
         "demos",
         "expert",
         "nets",
@@ -31,11 +32,25 @@ ALLOWED = {
         "trpo",
     },  # fmt: skip
     "minari_io": {"demos", "envs", "expert", "rollout", "runs", "tasks"},
-    "sweep": {"runs", "tasks", "imitation", "expert", "demos"},
+    "sweep": {"algorithms", "runs", "tasks", "imitation", "expert", "demos"},
     "study": set(),
     "curves": set(),
     "aggregate": set(),
-    "report": {"aggregate", "curves", "runs", "study", "tasks"},
+    "paper": {"tasks"},
+    "tables": {"algorithms", "paper", "runs", "tasks"},
+    "accounting": {"algorithms", "tasks"},
+    "figures": {"algorithms", "curves", "paper", "tasks"},
+    "report": {
+        "accounting",
+        "aggregate",
+        "curves",
+        "figures",
+        "paper",
+        "runs",
+        "study",
+        "tables",
+        "tasks",
+    },
 }
 HEAVY = {"torch", "gymnasium", "mujoco"}
 
@@ -62,7 +77,16 @@ def test_imports_point_downward():
 def test_nothing_imports_cli_and_registry_is_light():
     for path in PKG.glob("*.py"):
         assert "imitate.cli" not in _imports(path) or path.name == "__main__.py"
-    for light in ("tasks", "config", "runs", "study", "curves", "aggregate", "report"):
+    for light in (
+        "algorithms",
+        "tasks",
+        "config",
+        "runs",
+        "study",
+        "curves",
+        "aggregate",
+        "report",
+    ):
         assert not {n.split(".")[0] for n in _imports(PKG / f"{light}.py")} & HEAVY
 
 

@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from imitate import report
+from imitate import figures, report
 from imitate.runs import file_sha256
 from imitate.tasks import ALGOS
 
@@ -276,7 +276,7 @@ def test_expert_curves_figure_survives_an_unreadable_progress_file(tmp_path):
     (good / "progress.csv").write_text("iter,env_steps,return_mean\n0,5,1.0\n1,10,2.0\n")
     (_expert(tmp_path, "ant", 3, done=False) / "progress.csv").write_text("")
     (tmp_path / "out").mkdir()
-    paths = report._expert_curves(tmp_path, tmp_path / "out", plt)
+    paths = figures._expert_curves(tmp_path, tmp_path / "out", plt)
     assert [p.name for p in paths] == ["experts.png", "experts.pdf"]
     assert paths[0].stat().st_size > 1000
 

@@ -15,22 +15,22 @@ from typer.testing import CliRunner
 from imitate import sweep
 from imitate.cli import app
 from imitate.runs import ImitateError
-from imitate.tasks import UnknownTaskError
+from imitate.tasks import ALGOS, UnknownTaskError
 
 CMD = [sys.executable, "-m", "imitate", "run-all", "--preset", "smoke"]
 
 
 def test_paper_grid_has_exactly_the_appendix_cells():
-    classic = sweep.grid(sweep.resolve_tasks("classic"), list(sweep.ALGOS), "paper")
+    classic = sweep.grid(sweep.resolve_tasks("classic"), list(ALGOS), "paper")
     assert len(classic) == 336  # 3 tasks x 4 algorithms x 4 sizes x 7 runs
     assert Counter(j.trajectories for j in classic) == {1: 84, 4: 84, 7: 84, 10: 84}
-    reacher = sweep.grid(["reacher"], list(sweep.ALGOS), "paper")
+    reacher = sweep.grid(["reacher"], list(ALGOS), "paper")
     assert len(reacher) == 84  # (BC + GAIL at 3 lambdas) x 3 sizes x 7 runs
     assert {(j.algo, j.causal_entropy) for j in reacher} == {
         ("bc", 0.0), ("gail", 0.0), ("gail", 0.001), ("gail", 0.01)}  # fmt: skip
-    loco = sweep.grid(["halfcheetah", "hopper", "walker", "ant"], list(sweep.ALGOS), "paper")
+    loco = sweep.grid(["halfcheetah", "hopper", "walker", "ant"], list(ALGOS), "paper")
     assert len(loco) == 4 * 4 * 4 * 5
-    assert len(sweep.grid(["humanoid"], list(sweep.ALGOS), "paper")) == 4 * 3
+    assert len(sweep.grid(["humanoid"], list(ALGOS), "paper")) == 4 * 3
     # Table 2 budgets: the paper grid uses the task defaults (301 x 5000 for classic control).
     assert {j.budget() for j in classic if j.algo != "bc"} == {(301, 5000)}
     assert sweep.resolve_tasks("all") == sweep.resolve_tasks("classic,reacher,mujoco")
@@ -91,14 +91,14 @@ def test_failed_run_does_not_stop_the_sweep_and_is_retried(tmp_path, cartpole_re
 
     monkeypatch.setattr(imitate.imitation, "run", flaky)
     lines: list[str] = []
-    counts = sweep.sweep(["cartpole"], list(sweep.ALGOS), "smoke", results,
+    counts = sweep.sweep(["cartpole"], list(ALGOS), "smoke", results,
                          sweep.local_executor(1), report=lines.append)  # fmt: skip
     assert counts["failed"] == 2 and counts["done"] == 6
     failed = results / "runs-smoke/cartpole/fem/trajs-1/seed-0/failed.json"
     assert "simulated crash in fem" in json.loads(failed.read_text())["error"]
     assert any("FAILED: simulated crash in fem" in line for line in lines)
     monkeypatch.setattr(imitate.imitation, "run", real_run)
-    counts = sweep.sweep(["cartpole"], list(sweep.ALGOS), "smoke", results,
+    counts = sweep.sweep(["cartpole"], list(ALGOS), "smoke", results,
                          sweep.local_executor(1), report=lines.append)  # fmt: skip
     assert counts == {"done": 2, "failed": 0, "locked": 0, "skipped": 6, "deferred": 0,
                       "stopped": 0}  # fmt: skip

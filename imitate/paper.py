@@ -1,0 +1,60 @@
+"""The paper's numbers in one place: Tables 1 and 3 of the appendix, cell bands, scalings.
+
+Transcribed from the camera-ready appendix into ``imitate/paper_results.csv`` (package data).
+"""
+
+from __future__ import annotations
+
+from importlib import resources
+
+import numpy as np
+import pandas as pd
+
+from imitate.tasks import TASKS
+
+CLASSIC = ("cartpole", "acrobot", "mountaincar")
+
+
+LOCOMOTION = ("halfcheetah", "hopper", "walker", "ant", "humanoid")
+
+
+def paper_results() -> pd.DataFrame:
+    """The paper's Tables 1 and 3, transcribed from the camera-ready appendix."""
+    with resources.files("imitate").joinpath("paper_results.csv").open() as f:
+        return pd.read_csv(f, dtype={"trajectories": "Int64"})
+
+
+def paper_cells() -> pd.DataFrame:
+    """The paper's Table 3 cells, each with the band a reproduction should land in.
+
+    The band: the paper's mean +/- 2 std, or +/- 5% of the paper's expert-minus-random range
+    (Table 1), whichever is wider.
+    """
+    paper = paper_results()
+    t1 = paper[paper.source == "Table 1"].set_index(["task", "algo"])["mean"]
+    paper = paper[paper.source == "Table 3"].copy()
+    paper["band"] = [max(2 * (p.std if pd.notna(p.std) else 0.0),
+                         0.05 * abs(t1[(p.task, "expert")] - t1[(p.task, "random")]))
+                     for p in paper.itertuples()]  # fmt: skip
+    return paper
+
+
+def scalers(t1: pd.DataFrame, paper: pd.DataFrame) -> dict[str, dict[str, tuple[float, float]]]:
+    """Per task: (random, expert) means, ours and the paper's, for Figure 1's scaling."""
+    p = paper[paper.source == "Table 1"].set_index(["task", "algo"])["mean"]
+    out: dict[str, dict[str, tuple[float, float]]] = {"ours": {}, "paper": {}}
+    for r in t1.itertuples():
+        out["paper"][r.task] = (float(p[(r.task, "random")]), float(p[(r.task, "expert")]))
+        if not np.isnan(r.random_mean):
+            out["ours"][r.task] = (float(r.random_mean), float(r.expert_mean))
+    return out
+
+
+def budget_bounds(t1: pd.DataFrame) -> dict[str, tuple[float, float, float]]:
+    """MuJoCo task -> (our random, paper random, paper expert), for the budget curves."""
+    p = paper_results()
+    p = p[p.source == "Table 1"].set_index(["task", "algo"])["mean"]
+    return {r.task: (float(r.random_mean), float(p[(r.task, "random")]),
+                     float(p[(r.task, "expert")]))
+            for r in t1.itertuples()
+            if TASKS[r.task].is_mujoco and not np.isnan(r.random_mean)}  # fmt: skip
