@@ -32,7 +32,11 @@ ALLOWED = {
         "trpo",
     },  # fmt: skip
     "minari_io": {"demos", "envs", "expert", "rollout", "runs", "tasks"},
-    "sweep": {"algorithms", "runs", "tasks", "imitation", "expert", "demos"},
+    "jobs": {"algorithms", "runs", "tasks", "imitation"},
+    "jobstate": {"algorithms", "jobs", "runs", "tasks"},
+    "executors": {"expert", "imitation", "jobs", "jobstate", "runs", "tasks"},
+    "records": {"runs"},
+    "sweep": {"demos", "executors", "jobs", "jobstate", "records", "runs", "tasks"},
     "study": set(),
     "curves": set(),
     "aggregate": set(),

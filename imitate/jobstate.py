@@ -1,0 +1,220 @@
+"""One definition of done, stale and pending for experts and runs; estimates for ``--until``."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from imitate.algorithms import resolve
+from imitate.jobs import Job, expert_job, grid
+from imitate.runs import (
+    dataset_digest,
+    read_json,
+    recorded_staleness,
+)
+from imitate.tasks import (
+    ALGO_VERSIONS,
+    TASKS,
+)
+
+STATES = ("done", "stale", "pending", "failed")
+
+
+def status(job: Job, results: Path) -> str:
+    """``done``, ``stale``, ``failed`` or ``pending``.
+
+    An expert is done when it has an ``eval.json`` and trained at least the job's iterations
+    (so a raised registry budget resumes it); a run, when its ``eval.json`` is of this job's
+    config, of the dataset now on disk (a resampled dataset reruns its runs) and of the
+    algorithm's current version (``tasks.ALGO_VERSIONS``).  A finished run that fails one of
+    these is ``stale`` (``staleness`` says why); ``run-all`` reruns stale and pending runs alike.
+    """
+    out = job.out_dir(results)
+    if job.kind == "expert":
+        finished = (out / "eval.json").exists() and (out / "policy.pt").exists()
+        return "done" if finished and _expert_budget_met(out, job) else "pending"
+    if (out / "eval.json").exists():
+        return "done" if staleness(out / "config.json", job, results) is None else "stale"
+    return "failed" if (out / "failed.json").exists() else "pending"
+
+
+def _expert_budget_met(out: Path, job: Job) -> bool:
+    try:
+        c = json.loads((out / "config.json").read_text())
+        trained = int(c["trpo"]["iterations"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return True  # an expert brought from elsewhere, without our config: take it as it is
+    return trained >= (job.iterations or TASKS[job.task].expert_iters)
+
+
+def recorded_seed(out: Path, default: int) -> int:
+    """The seed an existing run directory was trained with (MountainCar's expert: seed 4)."""
+    try:
+        return int(json.loads((out / "config.json").read_text())["seed"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return default
+
+
+def staleness(path: Path, job: Job, results: Path | None = None) -> str | None:
+    """Why the run recorded in ``path`` (its ``config.json``) is not ``job``'s; None if it is.
+
+    The reasons: ``no config``, ``other run`` (task, algorithm, size, seed or weight differ),
+    ``older algorithm`` (an ``algo_version`` below ``tasks.ALGO_VERSIONS``; none recorded is
+    version 1), ``dataset resampled`` (another ``demos.npz`` hash than the file on disk) and
+    ``other budget``.
+    """
+    try:
+        c = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError, UnicodeDecodeError):
+        return "no config"
+    keys = {"task": job.task, "algo": job.algo, "trajectories": job.trajectories,
+            "seed": job.seed, "causal_entropy": job.causal_entropy}  # fmt: skip
+    if any(c.get(k) != v for k, v in keys.items()):
+        return "other run"
+    digest = dataset_digest(results, job.task) if results is not None else None
+    version = ALGO_VERSIONS.get(job.algo) or (resolve(job.algo_ref).version if job.algo_ref
+                                              else None)  # fmt: skip
+    why = recorded_staleness(c, version, digest)
+    if why is not None:
+        return why
+    iters, batch = job.budget()
+    if job.algo == "bc":
+        same = c.get("bc", {}).get("steps") == iters
+    else:
+        same = (c.get("trpo", {}).get("iterations"), c.get("trpo", {}).get("batch_size")) == (
+            iters, batch
+        )  # fmt: skip
+    return None if same else "other budget"
+
+
+@dataclass(frozen=True, slots=True)
+class Deadline:
+    """``run-all --until``: when to stop, and how long each job still needs (seconds)."""
+
+    stop_at: float
+    """Wall-clock time (``time.time()``) at which runs in flight stop, keeping checkpoints."""
+    estimates: dict[str, float]
+    """Job label -> estimated seconds still needed; a job without one is assumed to fit."""
+
+    def fits(self, job: Job) -> bool:
+        """Whether ``job`` is expected to finish before ``stop_at`` if started now."""
+        return time.time() + self.estimates.get(job.label, 0.0) <= self.stop_at
+
+    def passed(self) -> bool:
+        """Whether ``stop_at`` has come."""
+        return time.time() >= self.stop_at
+
+
+def estimate_seconds(job: Job, results: Path) -> float | None:
+    """Seconds ``job`` still needs on one core, from what this results directory measured.
+
+    The median training time of finished runs of the same task, algorithm, weight and budget
+    (their ``wall.json``); failing that, the job's env steps at the task's expert rate
+    (``timing.csv``) plus 15% (the cost learner and the budget curve).  A run with a
+    checkpoint needs only the share of its iterations still to do.  None: nothing measured.
+    """
+    if job.kind != "run":
+        return None
+    iters, _ = job.budget()
+    out = job.out_dir(results)
+    secs = []
+    for wall in out.parent.parent.glob("trajs-*/seed-*/wall.json"):
+        try:
+            cfg = json.loads((wall.parent / "config.json").read_text())
+            if staleness(wall.parent / "config.json", dataclasses.replace(
+                    job, trajectories=cfg["trajectories"], seed=cfg["seed"])) is None:  # fmt: skip
+                secs.append(float(json.loads(wall.read_text())["train_s"]))
+        except (OSError, ValueError, KeyError, TypeError):
+            continue
+    if secs:
+        est = sorted(secs)[len(secs) // 2]
+    elif job.algo != "bc":
+        try:
+            with open(results / "experts" / job.task / "timing.csv") as f:
+                header, *rows = f.read().splitlines()
+            col = header.split(",").index("steps_per_s")
+            rates = sorted(float(r.split(",")[col]) for r in rows)
+            est = 1.15 * job.env_steps / rates[len(rates) // 2]
+        except (OSError, ValueError, IndexError, ZeroDivisionError):
+            return None
+    else:
+        return None
+    done = _progress_rows(out) if (out / "checkpoint.pt").exists() else 0
+    return est * max(iters - done, 0) / iters
+
+
+def _progress_rows(out: Path) -> int:
+    try:
+        return max(len((out / "progress.csv").read_text().splitlines()) - 1, 0)
+    except OSError:
+        return 0
+
+
+def dry_run(
+    tasks: list[str],
+    algos: list[str],
+    preset: str,
+    results: Path,
+    seeds: int | None = None,
+    backend: str = "gymnasium",
+) -> list[dict[str, Any]]:
+    """Per task and algorithm: done / pending / failed counts and env steps still to do."""
+    rows: dict[tuple[str, str], dict[str, Any]] = {}
+    for job in grid(tasks, algos, preset, seeds, backend):
+        algo = job.algo if not job.causal_entropy else f"{job.algo} l={job.causal_entropy:g}"
+        row = rows.setdefault((job.task, algo), {"task": job.task, "algo": algo,
+                                                 **dict.fromkeys(STATES, 0), "why_stale": "",
+                                                 "env_steps_left": 0})  # fmt: skip
+        st = status(job, results)
+        row[st] += 1
+        if st == "stale":
+            why = staleness(job.out_dir(results) / "config.json", job, results)
+            reasons = dict(r.rsplit(" x", 1) for r in row["why_stale"].split("; ") if r)
+            reasons[str(why)] = str(int(reasons.get(str(why), 0)) + 1)
+            row["why_stale"] = "; ".join(f"{k} x{v}" for k, v in reasons.items())
+        if st != "done":
+            row["env_steps_left"] += job.env_steps
+    for t in tasks:
+        ej = expert_job(t, preset)
+        if status(ej, results) != "done":
+            left = max(ej.env_steps - _steps_trained(ej.out_dir(results)), 0)  # it resumes
+            rows[(t, "expert")] = {"task": t, "algo": "expert", **dict.fromkeys(STATES, 0),
+                                   "pending": 1, "why_stale": "",
+                                   "env_steps_left": left}  # fmt: skip
+    return list(rows.values())
+
+
+def _steps_trained(out: Path) -> int:
+    """Env steps a (partly) trained run has already done, by its ``progress.csv``."""
+    try:
+        with open(out / "progress.csv") as f:
+            header, *rest = f.read().splitlines()
+        return int(rest[-1].split(",")[header.split(",").index("env_steps")]) if rest else 0
+    except (OSError, ValueError, IndexError):
+        return 0
+
+
+def summary(
+    tasks: list[str],
+    algos: list[str],
+    preset: str,
+    results: Path,
+    seeds: int | None = None,
+    backend: str = "gymnasium",
+) -> list[dict[str, Any]]:
+    """Mean over runs of per-run mean return, and the population std across runs, per cell."""
+    import numpy as np
+
+    cells: dict[tuple, list[float]] = {}
+    for job in grid(tasks, algos, preset, seeds, backend):
+        key = (job.task, job.trajectories, job.algo, job.causal_entropy)
+        cells.setdefault(key, [])
+        if status(job, results) == "done":
+            cells[key].append(float(read_json(job.out_dir(results) / "eval.json")["mean"]))
+    return [{"task": k[0], "trajectories": k[1], "algo": k[2], "causal_entropy": k[3],
+             "runs": len(v), "mean": float(np.mean(v)) if v else None,
+             "std": float(np.std(v)) if v else None} for k, v in cells.items()]  # fmt: skip
