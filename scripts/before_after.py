@@ -15,6 +15,7 @@ from pathlib import Path
 import pandas as pd
 
 from imitate.runs import atomic_write_bytes
+from imitate.tables import markdown_table
 
 
 def _cell(r: pd.Series) -> str:
@@ -55,7 +56,7 @@ def main() -> None:
     df = pd.DataFrame(rows)
     text = (f"# Table 3 before ({args.rev}) and after\n\n"
             f"Regenerate: `python scripts/before_after.py {args.rev} --tasks {args.tasks}`.\n\n"
-            + df.to_markdown(index=False) + "\n")  # fmt: skip
+            + markdown_table(df) + "\n")  # fmt: skip
     atomic_write_bytes(args.results / "report" / "before_after.md", text.encode())
     print(text)
 
