@@ -1,0 +1,84 @@
+"""The run-file layer (``imitate.runs``) and config validation, tested directly (issue 16)."""
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from imitate import config, runs
+
+
+def test_atomic_write_leaves_the_old_file_when_the_writer_dies(tmp_path, monkeypatch):
+    path = tmp_path / "eval.json"
+    runs.write_json(path, {"mean": 1.0})
+
+    def boom(src, dst):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(os, "replace", boom)
+    with pytest.raises(OSError, match="disk full"):
+        runs.write_json(path, {"mean": 2.0})
+    assert json.loads(path.read_text()) == {"mean": 1.0}
+    assert not list(tmp_path.glob(".*.tmp"))  # the temp file is cleaned up
+
+
+def test_run_lock_excludes_a_second_process_and_dies_with_its_holder(tmp_path):
+    code = (
+        "import sys, time; from pathlib import Path; from imitate.runs import run_lock\n"
+        "with run_lock(Path(sys.argv[1])):\n    print('locked', flush=True); time.sleep(30)"
+    )
+    holder = subprocess.Popen([sys.executable, "-c", code, str(tmp_path)], stdout=subprocess.PIPE,
+                              text=True)  # fmt: skip
+    assert holder.stdout.readline().strip() == "locked"
+    with pytest.raises(runs.RunLocked, match="being worked on by another process"):
+        with runs.run_lock(tmp_path):
+            pass
+    holder.kill()
+    holder.wait()
+    (tmp_path / ".eval.json.abc.tmp").write_text("half")  # a dead writer's temp file
+    with runs.run_lock(tmp_path):  # the kernel dropped the dead process's lock
+        assert not (tmp_path / ".eval.json.abc.tmp").exists()
+
+
+def test_is_done_needs_eval_and_the_same_experiment(tmp_path):
+    cfg = {"task": "cartpole", "algo": "gail", "trajectories": 1, "seed": 0, "causal_entropy": 0,
+           "trpo": {"iterations": 5}}  # fmt: skip
+    runs.write_json(tmp_path / "config.json", {**cfg, "git_revision": "abc", "versions": {}})
+    assert not runs.is_done(tmp_path, cfg)  # no eval.json yet
+    runs.write_json(tmp_path / "eval.json", {"mean": 1.0})
+    assert runs.is_done(tmp_path, {**cfg, "git_revision": "other"})  # provenance is ignored
+    assert runs.is_done(
+        tmp_path, {**cfg, "gail": {"hidden": [100, 100], "lr": 0.01, "ent_reg": 0.001}}
+    )  # defaults filled in
+    assert not runs.is_done(tmp_path, {**cfg, "gail": {"lr": 0.02}})
+    assert not runs.is_done(tmp_path, {**cfg, "seed": 1})
+    (tmp_path / "eval.json").write_text("{broken")
+    assert not runs.is_done(tmp_path, cfg)
+
+
+def test_recorded_staleness_rule():
+    cfg = {"algo_version": 2, "dataset": {"sha256": "a"}}
+    assert runs.recorded_staleness(cfg, 2, "a") is None
+    assert runs.recorded_staleness(cfg, 3, "a") == "older algorithm"
+    assert runs.recorded_staleness({"dataset": {"sha256": "a"}}, 2, "a") == "older algorithm"
+    assert runs.recorded_staleness(cfg, 2, "b") == "dataset resampled"
+    assert runs.recorded_staleness(cfg, None, None) is None  # nothing to compare with
+
+
+def test_read_json_names_the_file(tmp_path):
+    with pytest.raises(runs.ImitateError, match="missing file"):
+        runs.read_json(tmp_path / "nope.json")
+    (tmp_path / "bad.json").write_text("{")
+    with pytest.raises(runs.ImitateError, match="corrupt JSON in .*bad.json"):
+        runs.read_json(tmp_path / "bad.json")
+
+
+def test_overrides_are_typed_and_checked():
+    cfg = config.apply_overrides(config.TRPOConfig(), ["max_kl=0.02", "cg_iters=5"])
+    assert (cfg.max_kl, cfg.cg_iters) == (0.02, 5)
+    with pytest.raises(ValueError):
+        config.apply_overrides(config.TRPOConfig(), ["no_such_field=1"])
+    with pytest.raises(ValueError):
+        config.apply_overrides(config.TRPOConfig(), ["max_kl"])
