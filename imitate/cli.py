@@ -10,7 +10,6 @@ from __future__ import annotations
 import functools
 import json
 import signal
-import sys
 import threading
 import time
 from collections.abc import Callable
@@ -469,12 +468,3 @@ def report_cmd(
     for p in info["problems"]:
         typer.echo(p, err=True)
     typer.echo(f"report of {info['runs']} runs ({info['cells']} Table 3 cells) -> {info['out']}")
-
-
-def main() -> None:
-    """Entry point for ``python -m imitate``."""
-    app(prog_name="imitate")
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from imitate.expert import load_policy
+from imitate.harness import load_policy
 from imitate.rollout import ORDERS, make_sampler, sample_as_pool
 from imitate.runs import (
     ImitateError,

@@ -77,7 +77,7 @@ def execute(
     except RunLocked:
         return {"job": job, "status": "locked", "wall_s": 0.0}
     except Exception as e:  # noqa: BLE001 - one failed run must not take the sweep down
-        from imitate.expert import RunStopped
+        from imitate.harness import RunStopped
 
         if isinstance(e, RunStopped):
             return {"job": job, "status": "stopped", "error": str(e),

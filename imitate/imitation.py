@@ -22,7 +22,7 @@ from imitate.algorithms import UnknownAlgorithm, resolve
 from imitate.bc import BCConfig, train_bc
 from imitate.config import GAILConfig, TRPOConfig, apply_overrides, to_dict
 from imitate.demos import Demos, data_dir, file_sha256, load_demos
-from imitate.expert import (
+from imitate.harness import (
     BUDGET_EVAL_EPISODES,
     BUDGET_EVAL_EVERY,
     TensorBoardLog,

@@ -63,7 +63,7 @@ def final_observations(task: Task, results: Path) -> np.ndarray:
             raise ImitateError(f"{path} has shape {final.shape}, expected "
                                f"({len(data.lengths)}, {task.obs_dim})")  # fmt: skip
         return final
-    from imitate.expert import load_policy
+    from imitate.harness import load_policy
 
     meta = read_json(d / "meta.json")
     sampling = meta.get("sampling") or {}

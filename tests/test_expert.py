@@ -145,7 +145,7 @@ def test_ctrl_c_stops_cleanly_and_the_rerun_resumes(tmp_path):
 
 
 def test_a_run_resumed_at_another_revision_records_both(tmp_path, monkeypatch):
-    import imitate.expert as expert
+    import imitate.harness as expert  # run_trpo records the provenance
 
     task = TASKS["cartpole"]
     monkeypatch.setattr(expert, "provenance", lambda: {"git_revision": "aaa", "versions": {}})

@@ -128,7 +128,7 @@ def test_value_obsnorm_starts_from_the_expert_pairs(cartpole_results, monkeypatc
         seen["policy"] = state.policy.obsnorm.count.item()
         return state
 
-    monkeypatch.setattr("imitate.expert.train", capture)
+    monkeypatch.setattr("imitate.harness.train", capture)
     imitation.run(CARTPOLE, "gail", 4, 0, cartpole_results, iterations=1, batch_size=200)
     pairs = len(imitation.load_demos(cartpole_results, CARTPOLE, 4).obs)
     assert seen == {"value": pairs, "policy": pairs}

@@ -11,7 +11,7 @@ from typer.testing import CliRunner
 
 from imitate import imitation, sweep
 from imitate.cli import app
-from imitate.expert import BUDGET_KEYS, RunStopped
+from imitate.harness import BUDGET_KEYS, RunStopped
 from imitate.runs import file_sha256
 from imitate.tasks import ALGO_VERSIONS, TASKS
 
