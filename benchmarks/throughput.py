@@ -31,8 +31,8 @@ import torch
 from imitate.costs import EnvReward, GAILCost
 from imitate.imitation import imitation_config
 from imitate.nets import ValueNet, make_policy
-from imitate.rollout import make_sampler
 from imitate.runs import atomic_write_bytes, git_revision, package_versions
+from imitate.samplers import make_sampler
 from imitate.tasks import TASKS, Task
 from imitate.trpo import TrainState, train
 

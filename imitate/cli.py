@@ -182,8 +182,9 @@ def evaluate_cmd(
     import torch
 
     from imitate.expert import evaluation, load_policy
-    from imitate.rollout import evaluate, make_sampler
+    from imitate.rollout import evaluate
     from imitate.runs import provenance, write_json
+    from imitate.samplers import make_sampler
 
     torch.set_num_threads(1)
     sampler = make_sampler(t, backend=backend)

@@ -23,7 +23,7 @@ import numpy as np
 import torch
 
 from imitate.harness import load_policy
-from imitate.rollout import ORDERS, make_sampler, sample_as_pool
+from imitate.rollout import ORDERS, sample_as_pool
 from imitate.runs import (
     ImitateError,
     atomic_write_bytes,
@@ -34,6 +34,7 @@ from imitate.runs import (
     read_json,
     write_json,
 )
+from imitate.samplers import make_sampler
 from imitate.tasks import Task
 
 ARRAYS = ("obs", "acts", "rewards", "lengths", "terminated", "truncated")

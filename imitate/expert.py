@@ -32,10 +32,10 @@ from imitate.harness import (
     save_policy,
 )
 from imitate.nets import ValueNet, make_policy
-from imitate.rollout import default_num_envs
 from imitate.runs import (
     expert_dir,
 )
+from imitate.samplers import default_num_envs
 from imitate.tasks import Task
 from imitate.trpo import TrainState
 

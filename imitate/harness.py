@@ -23,7 +23,7 @@ import torch
 from imitate.config import TRPOConfig, to_dict, with_trpo_defaults
 from imitate.display import ProgressDisplay
 from imitate.nets import Policy, make_policy, policy_spec
-from imitate.rollout import Sampler, evaluate, make_sampler
+from imitate.rollout import Sampler, evaluate
 from imitate.runs import (
     CSVLog,
     ImitateError,
@@ -35,6 +35,7 @@ from imitate.runs import (
     run_lock,
     write_json,
 )
+from imitate.samplers import make_sampler
 from imitate.tasks import Task
 from imitate.trpo import TrainState, train
 

@@ -31,7 +31,7 @@ from imitate.harness import (
     save_policy,
 )
 from imitate.nets import ValueNet, make_policy
-from imitate.rollout import default_num_envs, evaluate, make_sampler
+from imitate.rollout import evaluate
 from imitate.runs import (
     CSVLog,
     ImitateError,
@@ -42,6 +42,7 @@ from imitate.runs import (
     run_lock,
     write_json,
 )
+from imitate.samplers import default_num_envs, make_sampler
 from imitate.tasks import Task
 from imitate.trpo import TrainState
 

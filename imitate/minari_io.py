@@ -30,8 +30,9 @@ from imitate.demos import (
     save_final_obs,
 )
 from imitate.envs import make_env
-from imitate.rollout import make_sampler, sample_as_pool
+from imitate.rollout import sample_as_pool
 from imitate.runs import ImitateError, provenance, read_json, write_json
+from imitate.samplers import make_sampler
 from imitate.tasks import Task
 
 

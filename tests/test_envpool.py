@@ -5,8 +5,10 @@ import math
 import numpy as np
 import pytest
 
+from imitate.envpool_sampler import EnvPoolSampler
 from imitate.envs import make_env
-from imitate.rollout import EnvPoolSampler, Sampler, evaluate, make_sampler
+from imitate.rollout import Sampler, evaluate
+from imitate.samplers import make_sampler
 from imitate.tasks import TASKS
 
 envpool = pytest.importorskip("envpool")
