@@ -108,7 +108,12 @@ def test_readme_architecture_names_every_module():
 
 
 def test_every_module_has_a_row_in_the_layer_table():
-    top = {"__init__", "__main__", "cli"}  # the interface may import anything
+    top = {"__init__", "__main__", "cli", "cli_common", "cli_runs"}  # the interface: anything
     missing = {p.stem for p in PKG.glob("*.py")} - set(ALLOWED) - top
     assert not missing, f"modules without a layer: {missing}"
     assert all((PKG / f"{m}.py").exists() for m in ALLOWED), "the table names a missing module"
+
+
+def test_no_module_over_350_lines():
+    long = {p.name: n for p in PKG.glob("*.py") if (n := len(p.read_text().splitlines())) > 350}
+    assert not long, f"modules over 350 lines (STYLE.md's budget): {long}"

@@ -1,0 +1,98 @@
+"""What every ``imitate`` command shares: option types and the one-line error handling."""
+
+from __future__ import annotations
+
+import functools
+import signal
+import threading
+from collections.abc import Callable
+from pathlib import Path
+from typing import Annotated, Any, TypeVar
+
+import typer
+
+from imitate.runs import ImitateError
+from imitate.tasks import UnknownTaskError
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+ResultsOpt = Annotated[Path, typer.Option("--results", help="Results directory.")]
+
+
+BackendOpt = Annotated[
+    str, typer.Option("--backend", help="Simulator: gymnasium, or envpool (optional extra).")
+]
+
+
+def fail(msg: str) -> None:
+    """Print ``error: MSG`` on stderr and exit with status 1."""
+    typer.echo(f"error: {msg}", err=True)
+    raise typer.Exit(code=1)
+
+
+def clean_errors(fn: F) -> F:
+    """Turn expected failures into one line on stderr and exit code 1."""
+
+    @functools.wraps(fn)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        if threading.current_thread() is threading.main_thread():
+            # `kill PID` (SIGTERM) stops like Ctrl-C: the finished iterations and runs are kept,
+            # a sweep records itself as interrupted, and the same command resumes.
+            signal.signal(signal.SIGTERM, _interrupt)
+        try:
+            return fn(*args, **kwargs)
+        except UnknownTaskError as e:
+            fail(str(e.args[0]))
+        except (ImitateError, ValueError) as e:
+            fail(str(e))
+        except OSError as e:  # a file system problem: say which file, not a traceback
+            fail(f"{e.strerror or e}: {e.filename}" if e.filename else str(e))
+        except KeyboardInterrupt:
+            typer.echo("interrupted; rerun the same command to resume", err=True)
+            raise typer.Exit(code=130) from None
+
+    return wrapper  # type: ignore[return-value]
+
+
+def _interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
+def parse_until(text: str) -> float:
+    """``--until``: HH:MM today (tomorrow if already past), or an ISO date and time."""
+    import datetime as dt
+
+    try:
+        if len(text) <= 5 and ":" in text:
+            hh, mm = (int(x) for x in text.split(":"))
+            now = dt.datetime.now()
+            when = now.replace(hour=hh, minute=mm, second=0, microsecond=0)
+            if when <= now:
+                when += dt.timedelta(days=1)
+        else:
+            when = dt.datetime.fromisoformat(text)
+        return when.timestamp()
+    except ValueError:
+        raise ImitateError(f"--until must be HH:MM or an ISO date and time, got {text!r}") from None
+
+
+TensorBoardOpt = Annotated[
+    Path | None,
+    typer.Option(
+        help="Also write progress.csv's scalars as TensorBoard events under DIR, one "
+        "directory per run named like its results path (imitate[tensorboard])."
+    ),
+]
+
+
+def positive(name: str, value: int | None) -> None:
+    """Refuse a count that is given and not positive."""
+    if value is not None and value <= 0:
+        raise ImitateError(f"{name} must be positive, got {value}")
+
+
+SeedOpt = Annotated[int, typer.Option(help="Random seed.")]
+BatchOpt = Annotated[int | None, typer.Option(help="Pairs per TRPO iteration.")]
+SetOpt = Annotated[list[str] | None, typer.Option("--set", help="TRPO override KEY=VALUE.")]
+RestartOpt = Annotated[bool, typer.Option("--force", help="Start over, discarding any checkpoint.")]
