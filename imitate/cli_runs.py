@@ -144,8 +144,8 @@ def run_all_cmd(
                   else "yes" if abs(r["mean"] - p.mean) <= p.band else "NO")  # fmt: skip
         typer.echo(f"{r['task']:12} {r['trajectories']:4} {algo:12} {r['runs']:4} {ours:>18} "
                    f"{theirs:>18} {band:>9}  {inside}")  # fmt: skip
-    suffix = "" if preset == "paper" else f"-{preset}"
-    info = write_report(results, results / f"report{suffix}", f"runs{suffix}")
+    root = sweep.get_preset(preset).root  # runs, runs-quick, ...
+    info = write_report(results, results / root.replace("runs", "report", 1), root)
     typer.echo(f"sweep finished in {time.monotonic() - t0:.0f}s: {counts['done']} ran, "
                f"{counts['skipped']} already done, {counts['failed']} failed, "
                f"{counts['locked']} left to another sweep")  # fmt: skip

@@ -17,7 +17,41 @@ from imitate.tasks import (
     table3_variants,
 )
 
-PRESETS = ("paper", "quick", "smoke")
+
+@dataclass(frozen=True, slots=True)
+class Preset:
+    """A sweep's protocol, resolved once: where its runs live, how many, at which budget."""
+
+    name: str
+    seeds: int | None
+    """Runs per cell; None: the paper's (7 / 5 / 1, the task's ``seeds``)."""
+    all_sizes: bool
+    """Every dataset size of the task, or only the smallest and largest."""
+    iterations: int | None = None
+    """TRPO iterations; None: Table 2's."""
+    batch_size: int | None = None
+    """Pairs per TRPO iteration; None: Table 2's."""
+    bc_steps: int | None = None
+    """BC minibatch steps; None: the paper's."""
+    expert: tuple[int, int] | None = None
+    """(iterations, batch) of the expert it needs; None: the registry's."""
+
+    @property
+    def root(self) -> str:
+        """The directory under ``results`` that holds its runs (``runs``, ``runs-quick``, ...)."""
+        return "runs" if self.name == "paper" else f"runs-{self.name}"
+
+    def n_seeds(self, t: Task) -> int:
+        """Runs per cell of task ``t``."""
+        return t.seeds if self.seeds is None else min(self.seeds, t.seeds)
+
+    def sizes(self, t: Task) -> tuple[int, ...]:
+        """The dataset sizes of task ``t``."""
+        return t.dataset_sizes if self.all_sizes else (t.dataset_sizes[0], t.dataset_sizes[-1])
+
+    def budget(self, algo: str) -> tuple[int | None, int | None]:
+        """(iterations, batch) of a run of ``algo`` (BC: (steps, None))."""
+        return (self.bc_steps, None) if algo == "bc" else (self.iterations, self.batch_size)
 
 
 QUICK_SEEDS = 1
@@ -26,6 +60,22 @@ QUICK_SEEDS = 1
 Issue 17: at 1/5 of Table 2's iterations GAIL on CartPole has not settled (its committed paper
 runs sit between 50 and 160 at iteration 50 and reach 200 from about iteration 200), so a
 first run at that budget contradicted the paper; sizes and seeds are cut instead."""
+PRESET_TABLE = {p.name: p for p in (
+    Preset("paper", None, True),
+    Preset("quick", QUICK_SEEDS, False),
+    Preset("smoke", 1, False, iterations=2, batch_size=500, bc_steps=50, expert=(3, 500)),
+)}  # fmt: skip
+PRESETS = tuple(PRESET_TABLE)
+
+
+def get_preset(name: str) -> Preset:
+    """The preset called ``name``, or an ``ImitateError`` naming the choices."""
+    try:
+        return PRESET_TABLE[name]
+    except KeyError:
+        raise ImitateError(
+            f"unknown preset {name!r}; choose one of: {', '.join(PRESETS)}"
+        ) from None
 
 
 @dataclass(frozen=True, slots=True)
@@ -109,8 +159,7 @@ def grid(
     budget, one run of the smallest and largest dataset sizes.  ``smoke``: 2 iterations of 500
     pairs, 1 seed, the smallest and largest dataset sizes, for tests.
     """
-    if preset not in PRESETS:
-        raise ImitateError(f"unknown preset {preset!r}; choose one of: {', '.join(PRESETS)}")
+    p = get_preset(preset)
     specs = {}
     for a in algos:
         try:
@@ -121,20 +170,14 @@ def grid(
     if seeds is not None and seeds <= 0:
         raise ImitateError(f"--seeds must be positive, got {seeds}")
     jobs = []
-    root = "runs" if preset == "paper" else f"runs-{preset}"
     for name in tasks:
         t = TASKS[name]
-        n_seeds = (
-            seeds or {"paper": t.seeds, "quick": min(QUICK_SEEDS, t.seeds), "smoke": 1}[preset]
-        )
-        ends = (t.dataset_sizes[0], t.dataset_sizes[-1])
-        sizes = t.dataset_sizes if preset == "paper" else ends
         for algo, lam in table3_variants(name, list(specs)):
             ref = specs[algo].ref if not specs[algo].in_paper else ""
-            for k in sizes:
-                for s in range(n_seeds):
-                    iters, batch = _preset_budget(t, algo, preset)
-                    jobs.append(Job("run", name, algo, k, s, lam, iters, batch, root, backend,
+            iters, batch = p.budget(algo)
+            for k in p.sizes(t):
+                for s in range(seeds or p.n_seeds(t)):
+                    jobs.append(Job("run", name, algo, k, s, lam, iters, batch, p.root, backend,
                                     algo_ref=ref))  # fmt: skip
     return jobs
 
@@ -164,14 +207,9 @@ def interleave(jobs: list[Job]) -> list[Job]:
     return sorted(jobs, key=rank)
 
 
-def _preset_budget(t: Task, algo: str, preset: str) -> tuple[int | None, int | None]:
-    if preset == "smoke":
-        return (50, None) if algo == "bc" else (2, 500)
-    return None, None  # paper and quick: Table 2's budget
-
-
 def expert_job(task: str, preset: str, backend: str = "gymnasium") -> Job:
     """The expert a task needs (paper budget, except ``smoke``: 3 iterations of 500 pairs)."""
-    if preset == "smoke":
-        return Job("expert", task, iterations=3, batch_size=500, backend=backend)
+    budget = get_preset(preset).expert
+    if budget is not None:
+        return Job("expert", task, iterations=budget[0], batch_size=budget[1], backend=backend)
     return Job("expert", task, backend=backend)

@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from imitate.executors import Executor, execute, local_executor, ray_executor, run_packed
-from imitate.jobs import PRESETS, Job, expert_job, grid, interleave, resolve_tasks
+from imitate.jobs import PRESETS, Job, expert_job, get_preset, grid, interleave, resolve_tasks
 from imitate.jobstate import (
     STATES,
     Deadline,
@@ -41,6 +41,7 @@ from imitate.tasks import (
 
 __all__ = [
     "PRESETS",
+    "get_preset",
     "STATES",
     "Deadline",
     "Executor",
@@ -130,7 +131,7 @@ def sweep(
     counts = {"done": 0, "failed": 0, "locked": 0, "skipped": 0, "deferred": 0, "stopped": 0}
     t0 = time.monotonic()
     steps_done = [0]
-    root = "runs" if preset == "paper" else f"runs-{preset}"
+    root = get_preset(preset).root
     record = SweepRecord(results / root, {
         "tasks": tasks, "algos": algos, "preset": preset, "seeds": seeds, "force": force,
         "backend": backend, **(invocation or {})})  # fmt: skip
