@@ -23,7 +23,7 @@ import torch
 from imitate.config import TRPOConfig, to_dict, with_trpo_defaults
 from imitate.display import ProgressDisplay
 from imitate.nets import Policy, make_policy, policy_spec
-from imitate.rollout import Sampler, evaluate
+from imitate.rollout import SamplerProtocol, evaluate
 from imitate.runs import (
     CSVLog,
     ImitateError,
@@ -133,7 +133,9 @@ class RunStopped(ImitateError):
     """A run stopped on request (``run-all --until``) after saving its checkpoint."""
 
 
-def budget_eval(sampler: Sampler, policy: Policy, seed: int, iteration: int) -> dict[str, float]:
+def budget_eval(
+    sampler: SamplerProtocol, policy: Policy, seed: int, iteration: int
+) -> dict[str, float]:
     """Score the current deterministic policy on 10 episodes for the budget curve.
 
     Its own seeds ``(seed, 0xB0D6, iteration)`` and the sampler reseeds every env on each

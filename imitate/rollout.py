@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -75,6 +75,21 @@ class Batch:
     def returns(self) -> np.ndarray:
         """(K,) undiscounted true return of each trajectory."""
         return np.add.reduceat(self.rewards, self.starts) if len(self.lengths) else np.zeros(0)
+
+
+class SamplerProtocol(Protocol):
+    """What the TRPO loop and the evaluations need from a sampler (Gymnasium's or EnvPool's)."""
+
+    task: Task
+
+    def sample(self, actor: Actor, seed: int | tuple[int, ...], min_steps: int | None = None,
+               episodes: int | None = None, length_hint: float | None = None) -> Batch:  # fmt: skip
+        """Complete trajectories: until at least ``min_steps`` pairs, or exactly ``episodes``."""
+        ...
+
+    def random_actor(self) -> Actor:
+        """Uniform random actions."""
+        ...
 
 
 class Sampler:
@@ -275,6 +290,6 @@ def concat_batches(batches: list[Batch]) -> Batch:
                               "final_obs")})  # fmt: skip
 
 
-def evaluate(sampler: Sampler, actor: Actor, episodes: int, seed: int) -> Batch:
+def evaluate(sampler: SamplerProtocol, actor: Actor, episodes: int, seed: int) -> Batch:
     """Exactly ``episodes`` complete rollouts of ``actor`` (deterministic or not: the caller's)."""
     return sampler.sample(actor, seed=(seed, 0xE7A1), episodes=episodes)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from imitate.envpool_sampler import EnvPoolSampler
-from imitate.rollout import Sampler
+from imitate.rollout import Sampler, SamplerProtocol
 from imitate.tasks import Task
 
 
@@ -18,7 +18,9 @@ def default_num_envs(task: Task, backend: str) -> int:
     return 32 if backend == "envpool" and not task.is_mujoco else 16
 
 
-def make_sampler(task: Task, num_envs: int | None = None, backend: str = "gymnasium") -> Sampler:
+def make_sampler(
+    task: Task, num_envs: int | None = None, backend: str = "gymnasium"
+) -> SamplerProtocol:
     """The sampler of ``backend``: ``gymnasium`` (default) or ``envpool``."""
     num_envs = num_envs or default_num_envs(task, backend)
     if backend == "gymnasium":

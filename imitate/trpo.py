@@ -22,7 +22,7 @@ import torch
 
 from imitate.config import TRPOConfig
 from imitate.nets import Policy, ValueNet
-from imitate.rollout import Batch, Sampler
+from imitate.rollout import Batch, SamplerProtocol
 from imitate.trpo_math import (
     StepStats,
     conjugate_gradient,
@@ -211,7 +211,7 @@ def advantages_and_targets(
 
 def train(
     state: TrainState,
-    sampler: Sampler,
+    sampler: SamplerProtocol,
     cfg: TRPOConfig,
     seed: int,
     log: Callable[[TrainState, dict[str, float]], None],
