@@ -6,6 +6,7 @@ import pytest
 from golden_outputs import GOLDEN, machine, produce
 
 
+@pytest.mark.slow
 def test_golden_outputs(tmp_path):
     golden = json.loads(GOLDEN.read_text())
     if golden["machine"] != machine():

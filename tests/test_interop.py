@@ -27,6 +27,7 @@ def minari_home(tmp_path, monkeypatch):
 
 
 @pytest.mark.mujoco
+@pytest.mark.slow
 def test_hopper_dataset_round_trips_through_minari(tmp_path, minari_home):
     import minari
 

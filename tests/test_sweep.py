@@ -61,6 +61,7 @@ def _setup(tmp: Path, cartpole_results: Path) -> Path:
     return tmp
 
 
+@pytest.mark.slow
 def test_sigkill_mid_sweep_then_rerun_matches_uninterrupted(tmp_path, cartpole_results):
     ref = _setup(tmp_path / "ref", cartpole_results)
     subprocess.run([*CMD, "--results", str(ref), "--jobs", "2"], check=True, capture_output=True)
@@ -122,6 +123,7 @@ def test_an_interrupted_sweep_leaves_its_record(tmp_path, cartpole_results):
     assert json.loads(record.read_text())["status"] == "interrupted"
 
 
+@pytest.mark.slow
 def test_two_concurrent_sweeps_never_duplicate_a_run(tmp_path, cartpole_results):
     results = _setup(tmp_path / "r", cartpole_results)
     procs = [subprocess.Popen([*CMD, "--results", str(results), "--jobs", "1"],
@@ -141,6 +143,7 @@ def test_dry_run_counts(tmp_path, cartpole_results):
         "gail": (0, 2, 2 * 2 * 500), "bc": (0, 2, 0)}  # fmt: skip
 
 
+@pytest.mark.slow
 def test_ray_executor_matches_local(tmp_path, cartpole_results):
     ray = pytest.importorskip("ray")
     local = _setup(tmp_path / "local", cartpole_results)
@@ -159,6 +162,7 @@ def test_ray_executor_matches_local(tmp_path, cartpole_results):
         assert (remote / p.relative_to(local)).with_name("policy.pt").exists()
 
 
+@pytest.mark.slow
 def test_sigterm_stops_a_sweep_like_ctrl_c_and_the_rerun_completes(tmp_path, cartpole_results):
     out = _setup(tmp_path / "r", cartpole_results)
     cmd = [*CMD, "--results", str(out), "--jobs", "1"]
