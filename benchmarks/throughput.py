@@ -31,7 +31,7 @@ import torch
 from imitate.costs import EnvReward, GAILCost
 from imitate.imitation import imitation_config
 from imitate.nets import ValueNet, make_policy
-from imitate.runs import atomic_write_bytes, git_revision, package_versions
+from imitate.runs import atomic_write_bytes, cpu_model, git_revision, package_versions
 from imitate.samplers import make_sampler
 from imitate.tasks import TASKS, Task
 from imitate.trpo import TrainState, train
@@ -132,14 +132,7 @@ def median_of(repeats: int, fn: Callable[..., float], *args: object) -> float:
 
 
 def machine() -> str:
-    cpu = platform.processor() or "unknown cpu"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
+    cpu = cpu_model() or platform.processor() or "unknown cpu"
     return f"{cpu}, {os.cpu_count()} cores, {platform.platform()}"
 
 

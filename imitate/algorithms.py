@@ -89,7 +89,8 @@ def resolve(ref: str) -> AlgorithmSpec:
     """The spec of a built-in name, an entry-point name, or ``MODULE:CLASS``."""
     if ref in BUILTIN:
         return BUILTIN[ref]
-    target = _entry_points().get(ref, ref if ":" in ref else None)
+    # MODULE:CLASS names its target; only a bare name needs the (slow) entry-point scan
+    target = ref if ":" in ref else _entry_points().get(ref)
     if target is None:
         choices = ", ".join([*BUILTIN, *_entry_points()])
         raise UnknownAlgorithm(f"unknown algorithm {ref!r}; choose one of: {choices}, or "

@@ -176,6 +176,17 @@ def package_versions() -> dict[str, str]:
     return out
 
 
+def cpu_model() -> str | None:
+    """The CPU's model name from ``/proc/cpuinfo``, or None where there is none."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return None
+
+
 def provenance() -> dict[str, Any]:
     """What every ``config.json`` records besides the config: versions and git revision."""
     return {"git_revision": git_revision(), "versions": package_versions()}

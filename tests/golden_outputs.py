@@ -26,14 +26,9 @@ def machine() -> dict[str, str]:
     import numpy
     import torch
 
-    cpu = "unknown"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
+    from imitate.runs import cpu_model
+
+    cpu = cpu_model() or "unknown"
     return {"cpu": cpu, "machine": platform.machine(), "python": platform.python_version(),
             "torch": torch.__version__, "numpy": numpy.__version__}  # fmt: skip
 
