@@ -61,8 +61,8 @@ def main() -> None:
     torch.set_num_threads(1)
     revision, versions = git_revision(), package_versions()
     task = TASKS[args.task]
-    cfg = imitation_config(task, backend=args.backend)
-    sampler = make_sampler(task, cfg.num_envs, args.backend)
+    cfg = imitation_config(task)
+    sampler = make_sampler(task, backend=args.backend)
     policy = make_policy(task.obs_dim, task.act_dim, task.discrete, cfg.hidden)
     value = ValueNet(task.obs_dim, cfg.hidden)
     warm = sampler.sample(sampler.random_actor(), seed=9, min_steps=cfg.batch_size)

@@ -98,9 +98,9 @@ def sampling(task: Task, backend: str, steps: int) -> float:
 
 def end_to_end(task: Task, backend: str, batch: int, iterations: int, gail: bool) -> float:
     """Whole iterations of the paper's TRPO (+ GAIL's discriminator): env steps per second."""
-    cfg = imitation_config(task, iterations, batch, backend=backend)
+    cfg = imitation_config(task, iterations, batch)
     policy = make_policy(task.obs_dim, task.act_dim, task.discrete, cfg.hidden)
-    sampler = make_sampler(task, cfg.num_envs, backend)
+    sampler = make_sampler(task, backend=backend)
     warm = sampler.sample(sampler.random_actor(), seed=9, min_steps=min(batch, 5000))
     policy.obsnorm.update(warm.obs)  # as from expert data: no obs-norm init batch
     cost = (GAILCost(warm.obs, warm.acts, task.obs_dim, task.act_dim, task.discrete,

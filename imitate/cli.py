@@ -23,6 +23,7 @@ from imitate.cli_common import (
     TensorBoardOpt,
     clean_errors,
     positive,
+    task_with_budget,
 )
 from imitate.cli_runs import in_flight_cmd, report_cmd, run_all_cmd, run_cmd
 from imitate.runs import ImitateError
@@ -80,9 +81,7 @@ def train_expert_cmd(
     tensorboard: TensorBoardOpt = None,
 ) -> None:
     """Train TASK's expert with the paper's TRPO on the true reward (resumes if interrupted)."""
-    t = get_task(task)
-    positive("--iterations", iterations)
-    positive("--batch-size", batch_size)
+    t = task_with_budget(task, iterations, batch_size)
     from imitate.expert import train_expert
 
     record = train_expert(t, results, seed, iterations, batch_size, set_ or [], force, backend,

@@ -12,7 +12,7 @@ from typing import Annotated, Any, TypeVar
 import typer
 
 from imitate.runs import ImitateError
-from imitate.tasks import UnknownTaskError
+from imitate.tasks import Task, UnknownTaskError, get_task
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -90,6 +90,14 @@ def positive(name: str, value: int | None) -> None:
     """Refuse a count that is given and not positive."""
     if value is not None and value <= 0:
         raise ImitateError(f"{name} must be positive, got {value}")
+
+
+def task_with_budget(task: str, iterations: int | None, batch_size: int | None) -> Task:
+    """``train-expert`` and ``run``: the task, and ``--iterations`` / ``--batch-size`` checked."""
+    t = get_task(task)
+    positive("--iterations", iterations)
+    positive("--batch-size", batch_size)
+    return t
 
 
 SeedOpt = Annotated[int, typer.Option(help="Random seed.")]

@@ -18,9 +18,9 @@ from imitate.cli_common import (
     clean_errors,
     parse_until,
     positive,
+    task_with_budget,
 )
 from imitate.runs import ImitateError
-from imitate.tasks import get_task
 
 
 @clean_errors
@@ -43,9 +43,7 @@ def run_cmd(
     tensorboard: TensorBoardOpt = None,
 ) -> None:
     """Run one imitation run of ALGO on TASK's expert dataset (resumes if interrupted)."""
-    t = get_task(task)
-    positive("--iterations", iterations)
-    positive("--batch-size", batch_size)
+    t = task_with_budget(task, iterations, batch_size)
     from imitate.imitation import run, run_dir
 
     record = run(t, algo, trajectories, seed, results, iterations, batch_size, causal_entropy,

@@ -50,24 +50,16 @@ class TRPOConfig:
     """Causal-entropy weight: reward bonus -lambda log pi(a|s) (``--policy_ent_reg``)."""
     bootstrap_truncation: bool = False
     """Bootstrap V at the episode cap; the paper treats the cap as terminal (``rl.py:247``)."""
-    num_envs: int = 16
-    """Environments stepped together; one policy forward serves all of them."""
-    backend: str = "gymnasium"
-    """Simulator backend: ``gymnasium`` or ``envpool`` (optional extra)."""
 
     def __post_init__(self) -> None:
         if self.iterations <= 0:
             raise ValueError(f"iterations must be positive, got {self.iterations}")
         if self.batch_size <= 0:
             raise ValueError(f"batch size must be positive, got {self.batch_size}")
-        if self.num_envs <= 0:
-            raise ValueError(f"num_envs must be positive, got {self.num_envs}")
         if not 0 < self.fvp_subsample <= 1:
             raise ValueError(f"fvp_subsample must be in (0, 1], got {self.fvp_subsample}")
         if self.max_kl <= 0 or self.vf_max_kl <= 0:
             raise ValueError("max_kl and vf_max_kl must be positive")
-        if self.backend not in ("gymnasium", "envpool"):
-            raise ValueError(f"unknown backend {self.backend!r}; choose gymnasium or envpool")
         if self.causal_entropy < 0:
             raise ValueError(f"causal entropy weight must be >= 0, got {self.causal_entropy}")
 
@@ -75,6 +67,52 @@ class TRPOConfig:
     def env_steps(self) -> int:
         """Nominal env-step budget (the sampler overshoots slightly to finish trajectories)."""
         return self.iterations * self.batch_size
+
+
+BACKENDS = ("gymnasium", "envpool")
+SAMPLER_KEYS = ("backend", "num_envs")
+"""``SamplerConfig``'s fields, which configs before issue 16 kept inside ``trpo``."""
+
+
+@dataclass(frozen=True, slots=True)
+class SamplerConfig:
+    """How a run's episodes are simulated; recorded as ``sampler`` in ``config.json``.
+
+    Not a hyperparameter of any algorithm, but it shapes the numbers: each env has its own
+    reset seeds, so the same seed with another ``num_envs`` gives other trajectories.
+    """
+
+    backend: str = "gymnasium"
+    """Simulator backend: ``gymnasium`` or ``envpool`` (optional extra)."""
+    num_envs: int = 16
+    """Environments stepped together; one policy forward serves all of them."""
+
+    def __post_init__(self) -> None:
+        if self.backend not in BACKENDS:
+            raise ValueError(f"unknown backend {self.backend!r}; choose gymnasium or envpool")
+        if self.num_envs <= 0:
+            raise ValueError(f"num_envs must be positive, got {self.num_envs}")
+
+
+def default_num_envs(backend: str, mujoco: bool) -> int:
+    """Envs per sampler: 16, or 32 for EnvPool on classic control.
+
+    An EnvPool step call has a fixed cost of tens of microseconds, many classic-control steps'
+    worth, so more envs amortise it; but the pool steps every env, also those whose episode is
+    not needed for the batch.  Measured here (5,000-pair batches, one thread): 16 -> 32 -> 64
+    envs gave 69k -> 91k -> 73k steps/s on Acrobot and 88k -> 100k -> 58k on MountainCar.
+    """
+    return 32 if backend == "envpool" and not mujoco else 16
+
+
+def split_sampler(trpo: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """A stored ``trpo`` dict without the sampler fields older revisions kept in it, and those.
+
+    Configs and checkpoints written before issue 16 hold ``backend`` and ``num_envs`` inside
+    ``trpo``; newer ones record them apart, as ``sampler``.
+    """
+    rest = {k: v for k, v in trpo.items() if k not in SAMPLER_KEYS}
+    return rest, {k: trpo[k] for k in SAMPLER_KEYS if k in trpo}
 
 
 @dataclass(frozen=True, slots=True)
@@ -106,7 +144,7 @@ def with_trpo_defaults(trpo: dict[str, Any]) -> dict[str, Any]:
     Lets results of an older revision count as the same experiment when the only difference is
     a field that did not exist then (so it could only have had its default behaviour).
     """
-    return {**json.loads(json.dumps(to_dict(TRPOConfig()))), **trpo}
+    return {**json.loads(json.dumps(to_dict(TRPOConfig()))), **split_sampler(trpo)[0]}
 
 
 def to_dict(cfg: Any) -> dict[str, Any]:

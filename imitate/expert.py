@@ -35,7 +35,7 @@ from imitate.nets import ValueNet, make_policy
 from imitate.runs import (
     expert_dir,
 )
-from imitate.samplers import default_num_envs
+from imitate.samplers import sampler_config
 from imitate.tasks import Task
 from imitate.trpo import TrainState
 
@@ -62,7 +62,6 @@ def expert_config(
     iterations: int | None = None,
     batch_size: int | None = None,
     overrides: list[str] | None = None,
-    backend: str = "gymnasium",
 ) -> TRPOConfig:
     """The paper's expert TRPO settings for ``task`` (SPEC.md section 8), optionally changed."""
     cfg = TRPOConfig(
@@ -72,8 +71,6 @@ def expert_config(
         lam=task.expert_lam,
         cg_damping=task.expert_cg_damping,
         vf_cg_damping=task.expert_cg_damping,
-        backend=backend,
-        num_envs=default_num_envs(task, backend),
     )
     return apply_overrides(cfg, overrides or [])
 
@@ -96,13 +93,15 @@ def train_expert(
     ``tensorboard``: a root directory; the expert's scalars go to ``ROOT/experts/TASK``.
     """
     torch.set_num_threads(1)
-    cfg = expert_config(task, iterations, batch_size, overrides, backend)
+    cfg = expert_config(task, iterations, batch_size, overrides)
+    sampling = sampler_config(task, backend)
     config = {
         "task": task.name,
         "algo": "expert",
         "seed": seed,
         "env_id": task.env_id,
         "trpo": to_dict(cfg),
+        "sampler": to_dict(sampling),
         "task_spec": dataclasses.asdict(task),
     }
     out = expert_dir(results, task.name)
@@ -110,5 +109,5 @@ def train_expert(
     policy = make_policy(task.obs_dim, task.act_dim, task.discrete, cfg.hidden)
     state = TrainState(policy, ValueNet(task.obs_dim, cfg.hidden), EnvReward())
     board = tensorboard / out.relative_to(results) if tensorboard is not None else None
-    return run_trpo(out, task, state, cfg, seed, config, f"expert {task.name}", force, stop=stop,
-                    tensorboard=board)  # fmt: skip
+    return run_trpo(out, task, state, cfg, sampling, seed, config, f"expert {task.name}", force,
+                    stop=stop, tensorboard=board)  # fmt: skip

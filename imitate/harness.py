@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from imitate.config import TRPOConfig, to_dict, with_trpo_defaults
+from imitate.config import SamplerConfig, TRPOConfig, split_sampler, to_dict, with_trpo_defaults
 from imitate.display import ProgressDisplay
 from imitate.nets import Policy, make_policy, policy_spec
 from imitate.rollout import SamplerProtocol, evaluate
@@ -154,6 +154,7 @@ def run_trpo(
     task: Task,
     state: TrainState,
     cfg: TRPOConfig,
+    sampling: SamplerConfig,
     seed: int,
     config: dict[str, Any],
     title: str,
@@ -185,7 +186,7 @@ def run_trpo(
         rows: list[dict[str, Any]] = []
         timing: list[dict[str, Any]] = []
         if ckpt_path.exists():
-            rows, timing = _resume(ckpt_path, state, cfg, seed)
+            rows, timing = _resume(ckpt_path, state, cfg, sampling, seed)
         eval_path.unlink(missing_ok=True)
         prov = provenance()
         prov["trained_by"] = _trained_by(out / "config.json", prov["git_revision"], len(rows))
@@ -194,8 +195,8 @@ def run_trpo(
             CSVLog(out / "progress.csv", rows),
             CSVLog(out / "timing.csv", timing),
         )
-        sampler = make_sampler(task, cfg.num_envs, cfg.backend)
-        scorer = make_sampler(task, backend=cfg.backend) if budget_every > 0 else None
+        sampler = make_sampler(task, sampling.num_envs, sampling.backend)
+        scorer = make_sampler(task, backend=sampling.backend) if budget_every > 0 else None
         board = TensorBoardLog(tensorboard) if tensorboard is not None else None
         with ProgressDisplay(title, cfg.iterations, state.iteration) as display:
 
@@ -211,7 +212,7 @@ def run_trpo(
                         "steps_per_s": (prow["env_steps"] - prev) / max(secs, 1e-9)}  # fmt: skip
                 rows.append(prow)
                 timing.append(trow)
-                _save_checkpoint(ckpt_path, st, cfg, seed, rows, timing)
+                _save_checkpoint(ckpt_path, st, cfg, sampling, seed, rows, timing)
                 progress.append(prow)
                 timing_log.append(trow)
                 if board is not None:
@@ -223,8 +224,11 @@ def run_trpo(
                     raise RunStopped(f"{title}: stopped after iteration {st.iteration} of "
                                      f"{cfg.iterations}; {ckpt_path} resumes it")  # fmt: skip
 
+            # The last batch's mean episode length sizes EnvPool's pool; a resumed run
+            # starts from the one its checkpoint's last row recorded, as train() left it.
+            hint = float(rows[-1]["length_mean"]) if rows else 0.0
             try:
-                train(state, sampler, cfg, seed, log)
+                train(state, sampler, cfg, seed, log, length_hint=hint)
             finally:
                 if board is not None:
                     board.close()
@@ -263,6 +267,7 @@ def _save_checkpoint(
     path: Path,
     st: TrainState,
     cfg: TRPOConfig,
+    sampling: SamplerConfig,
     seed: int,
     rows: list[dict[str, Any]],
     timing: list[dict[str, Any]],
@@ -271,6 +276,7 @@ def _save_checkpoint(
     torch.save(
         {
             "trpo": to_dict(cfg),
+            "sampler": to_dict(sampling),
             "seed": seed,
             "iteration": st.iteration,
             "env_steps": st.env_steps,
@@ -286,13 +292,19 @@ def _save_checkpoint(
 
 
 def _resume(
-    path: Path, st: TrainState, cfg: TRPOConfig, seed: int
+    path: Path, st: TrainState, cfg: TRPOConfig, sampling: SamplerConfig, seed: int
 ) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
-    """Restore ``st`` from a checkpoint made with the same config (a larger budget is allowed)."""
+    """Restore ``st`` from a checkpoint made with the same config (a larger budget is allowed).
+
+    Checkpoints written before issue 16 keep the sampler's settings inside ``trpo``.
+    """
     blob = _load_torch(path)
     try:
         old = with_trpo_defaults(dict(blob["trpo"]))
         same = {**old, "iterations": cfg.iterations} == with_trpo_defaults(to_dict(cfg))
+        old_sampler = {**to_dict(SamplerConfig()), **split_sampler(dict(blob["trpo"]))[1],
+                       **blob.get("sampler", {})}  # fmt: skip
+        same = same and old_sampler == to_dict(sampling)
         if not same or blob["seed"] != seed or blob["iteration"] > cfg.iterations:
             raise ImitateError(
                 f"checkpoint {path} was made with another config or seed; rerun with --force "
@@ -302,8 +314,6 @@ def _resume(
         st.value.load_state_dict(blob["value"])
         st.cost.load_state_dict(blob["cost"])
         st.iteration, st.env_steps = int(blob["iteration"]), int(blob["env_steps"])
-        rows = list(blob["rows"])
-        st.length_hint = float(rows[-1]["length_mean"]) if rows else 0.0  # as train() left it
-        return rows, list(blob["timing"])
+        return list(blob["rows"]), list(blob["timing"])
     except (KeyError, TypeError, RuntimeError) as e:
         raise ImitateError(f"corrupt checkpoint {path}: {e}; rerun with --force") from None

@@ -20,7 +20,7 @@ import torch
 
 from imitate.algorithms import UnknownAlgorithm, resolve
 from imitate.bc import BCConfig, train_bc
-from imitate.config import GAILConfig, TRPOConfig, apply_overrides, to_dict
+from imitate.config import GAILConfig, SamplerConfig, TRPOConfig, apply_overrides, to_dict
 from imitate.demos import Demos, data_dir, file_sha256, load_demos
 from imitate.harness import (
     BUDGET_EVAL_EPISODES,
@@ -42,7 +42,7 @@ from imitate.runs import (
     run_lock,
     write_json,
 )
-from imitate.samplers import default_num_envs, make_sampler
+from imitate.samplers import make_sampler, sampler_config
 from imitate.tasks import Task
 from imitate.trpo import TrainState
 
@@ -67,15 +67,12 @@ def imitation_config(
     batch_size: int | None = None,
     causal_entropy: float = 0.0,
     overrides: list[str] | None = None,
-    backend: str = "gymnasium",
 ) -> TRPOConfig:
     """The Table 2 budget and the imitation TRPO settings (100-100 tanh, SPEC.md sections 2-3)."""
     cfg = TRPOConfig(
         iterations=task.imitation_iters if iterations is None else iterations,
         batch_size=task.steps_per_iter if batch_size is None else batch_size,
         causal_entropy=causal_entropy,
-        backend=backend,
-        num_envs=default_num_envs(task, backend),
     )
     return apply_overrides(cfg, overrides or [])
 
@@ -135,13 +132,14 @@ def run(
         },  # fmt: skip
         "task_spec": dataclasses.asdict(task),
     }
+    sampling = sampler_config(task, backend)
     torch.manual_seed(seed)
     board = tensorboard / out.relative_to(results) if tensorboard is not None else None
     if spec.trainer == "direct":  # BC, the one direct trainer
         bc = BCConfig(steps=iterations or task.bc_steps, eval_every=task.bc_eval_every)
-        config = {**config, "bc": to_dict(bc), "backend": backend}
-        return _run_bc(out, task, demos, seed, config, bc, force, board)
-    cfg = imitation_config(task, iterations, batch_size, causal_entropy, overrides, backend)
+        config = {**config, "bc": to_dict(bc), "sampler": to_dict(sampling)}
+        return _run_bc(out, task, demos, seed, config, bc, sampling, force, board)
+    cfg = imitation_config(task, iterations, batch_size, causal_entropy, overrides)
     policy = make_policy(task.obs_dim, task.act_dim, task.discrete, cfg.hidden)
     policy.obsnorm.update(demos.obs)  # --obsnorm_mode expertdata (SPEC.md section 2)
     if algo == "gail":  # its discriminator's settings, recorded whole
@@ -157,17 +155,19 @@ def run(
     value.obsnorm.update(demos.obs)
     state = TrainState(policy, value, cost)
     config["trpo"] = to_dict(cfg)
+    config["sampler"] = to_dict(sampling)
     # Informational (runs.comparable ignores it): the budget curve changes no training number.
     config["budget_eval"] = {"every": BUDGET_EVAL_EVERY, "episodes": BUDGET_EVAL_EPISODES}
     title = f"{algo} {task.name} k={trajectories} seed={seed}"
     # Only in-flight checkpoints are committed; a finished run keeps policy.pt and eval.json.
-    return run_trpo(out, task, state, cfg, seed, config, title, force,
+    return run_trpo(out, task, state, cfg, sampling, seed, config, title, force,
                     budget_every=BUDGET_EVAL_EVERY, stop=stop, keep_checkpoint=False,
                     tensorboard=board)  # fmt: skip
 
 
 def _run_bc(out: Path, task: Task, demos: Demos, seed: int, config: dict[str, Any],
-            cfg: BCConfig, force: bool, board: Path | None = None) -> dict[str, Any]:  # fmt: skip
+            cfg: BCConfig, sampling: SamplerConfig, force: bool,
+            board: Path | None = None) -> dict[str, Any]:  # fmt: skip
     ensure_writable(out)
     with run_lock(out):
         if not force and is_done(out, config):
@@ -191,7 +191,7 @@ def _run_bc(out: Path, task: Task, demos: Demos, seed: int, config: dict[str, An
             if tb is not None:
                 tb.close()
         save_policy(out / "policy.pt", best, task)
-        sampler = make_sampler(task, backend=config["backend"])
+        sampler = make_sampler(task, sampling.num_envs, sampling.backend)
         ev = evaluate(sampler, best.actor(deterministic=True), task.eval_trajs, seed)
         write_json(out / "wall.json", {"train_s": time.perf_counter() - t0, "env_steps": 0})
         record = evaluation(ev.returns, ev.lengths, deterministic=True, seed=seed, env_steps=0)

@@ -272,12 +272,27 @@ def comparable(config: dict[str, Any]) -> dict[str, Any]:
     Drops provenance and the informational copy of the task's registry entry, and fills fields
     added in later revisions with their defaults, so older finished runs still count.
     """
-    from imitate.config import with_algo_defaults, with_trpo_defaults
+    from imitate.config import (
+        default_num_envs,
+        split_sampler,
+        with_algo_defaults,
+        with_trpo_defaults,
+    )
 
     out = {k: v for k, v in config.items() if k not in (*PROVENANCE_KEYS, *INFORMATIONAL_KEYS)}
     out = with_algo_defaults(out)
     if "trpo" in out:
+        # Before issue 16 the sampler's settings were recorded inside ``trpo``.
+        legacy = {"backend": "gymnasium", "num_envs": 16, **split_sampler(out["trpo"])[1]}
+        out["sampler"] = out.get("sampler") or legacy
         out["trpo"] = with_trpo_defaults(out["trpo"])
-    if "bc" in out:
-        out.setdefault("backend", "gymnasium")
+    elif "bc" in out and "sampler" not in out:
+        # Before issue 16 BC recorded only its evaluation backend, which ran with that
+        # backend's default number of envs.
+        from imitate.tasks import TASKS
+
+        backend = out.pop("backend", "gymnasium")
+        task = TASKS.get(out.get("task", ""))
+        mujoco = task.is_mujoco if task is not None else False
+        out["sampler"] = {"backend": backend, "num_envs": default_num_envs(backend, mujoco)}
     return out

@@ -160,8 +160,6 @@ class TrainState:
     cost: CostLearner
     iteration: int = 0
     env_steps: int = 0
-    length_hint: float = 0.0
-    """The last batch's mean episode length (0: none yet); sizes EnvPool's pool."""
 
 
 def bootstrap_values(
@@ -215,6 +213,7 @@ def train(
     cfg: TRPOConfig,
     seed: int,
     log: Callable[[TrainState, dict[str, float]], None],
+    length_hint: float = 0.0,
 ) -> TrainState:
     """Run TRPO iterations ``state.iteration .. cfg.iterations - 1`` (SPEC.md section 4 order).
 
@@ -222,6 +221,8 @@ def train(
     (+ causal-entropy bonus); GAE with the current V; TRPO step; update the policy's obs-norm;
     update the cost learner; refit V on the new reward.  Every batch is seeded by
     (seed, iteration), so resuming from a checkpoint reproduces an uninterrupted run.
+    ``length_hint``: the previous batch's mean episode length (0: none), which only sizes
+    EnvPool's pool; each batch passes its own to the next.
     """
     policy, value, cost, horizon = state.policy, state.value, state.cost, sampler.task.horizon
     if state.iteration == 0 and policy.obsnorm.count.item() == 0:
@@ -234,7 +235,7 @@ def train(
         t0 = time.perf_counter()
         rng = np.random.default_rng([seed, 1, it])
         batch = sampler.sample(policy.actor(), seed=(seed, 2, it), min_steps=cfg.batch_size,
-                               length_hint=state.length_hint or None)  # fmt: skip
+                               length_hint=length_hint or None)  # fmt: skip
         t1 = time.perf_counter()
         if getattr(cost, "needs_log_prob", False):  # only for learners that ask (AIRL-style)
             batch = replace(batch, policy_logp=_log_prob(policy, batch))
@@ -253,7 +254,7 @@ def train(
         row.update(fit_value(value, batch.obs, batch.time / horizon, targets, cfg, rng))
         state.env_steps += batch.num_steps
         state.iteration += 1
-        state.length_hint = float(batch.lengths.mean())
+        length_hint = float(batch.lengths.mean())
         returns = batch.returns
         row = {
             "iter": it,

@@ -14,6 +14,7 @@ import torch
 
 from imitate.expert import load_policy, train_expert
 from imitate.rollout import Sampler, evaluate
+from imitate.runs import ImitateError
 from imitate.tasks import TASKS
 
 
@@ -70,6 +71,28 @@ def test_resuming_from_a_checkpoint_equals_an_uninterrupted_run(tmp_path, backen
         assert torch.equal(x, y)
 
 
+def test_a_checkpoint_from_before_issue_16_resumes(tmp_path):
+    # Checkpoints written before issue 16 (the committed Humanoid expert's among them) keep
+    # `backend` and `num_envs` inside `trpo`; they resume as if written today, and one of
+    # another number of envs is refused.
+    task, kw = TASKS["cartpole"], {"seed": 1, "batch_size": 1000}
+    train_expert(task, tmp_path / "full", iterations=3, **kw)
+    train_expert(task, tmp_path / "part", iterations=2, **kw)
+    ckpt = tmp_path / "part/experts/cartpole/checkpoint.pt"
+    blob = torch.load(ckpt, weights_only=False)
+    blob["trpo"].update(blob.pop("sampler"))
+    assert blob["trpo"]["num_envs"] == 16 and blob["trpo"]["backend"] == "gymnasium"
+    torch.save({**blob, "trpo": {**blob["trpo"], "num_envs": 8}}, tmp_path / "other.pt")
+    torch.save(blob, ckpt)
+    train_expert(task, tmp_path / "part", iterations=3, **kw)  # resumes at 2
+    full, part = (tmp_path / d / "experts/cartpole" for d in ("full", "part"))
+    assert (full / "progress.csv").read_text() == (part / "progress.csv").read_text()
+    (tmp_path / "other.pt").replace(ckpt)
+    (part / "eval.json").unlink()
+    with pytest.raises(ImitateError, match="another config"):
+        train_expert(task, tmp_path / "part", iterations=4, **kw)
+
+
 def test_kill_9_then_rerun_resumes_and_matches(tmp_path):
     cmd = [sys.executable, "-m", "imitate", "train-expert", "cartpole", "--iterations", "12",
            "--batch-size", "2000", "--seed", "1"]  # fmt: skip
@@ -104,12 +127,14 @@ def test_finished_expert_is_skipped(tmp_path):
 
 
 def test_runs_of_older_revisions_still_count_as_done(tmp_path):
-    # A finished run written before a config field existed (here: `backend`) is the same
-    # experiment when the field's default is what ran; so is one whose registry copy differs.
+    # A finished run written before a config field existed (here: `backend`, when `num_envs`
+    # still lived in `trpo`, as before issue 16) is the same experiment when the field's
+    # default is what ran; so is one whose registry copy differs.
     train_expert(TASKS["cartpole"], tmp_path, seed=0, iterations=2)
     path = tmp_path / "experts/cartpole/config.json"
     config = json.loads(path.read_text())
-    del config["trpo"]["backend"]
+    assert config.pop("sampler") == {"backend": "gymnasium", "num_envs": 16}
+    config["trpo"]["num_envs"] = 16
     config["task_spec"].pop("paper_pairs")
     path.write_text(json.dumps(config))
     assert train_expert(TASKS["cartpole"], tmp_path, seed=0, iterations=2).get("reused")

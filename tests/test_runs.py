@@ -58,6 +58,27 @@ def test_is_done_needs_eval_and_the_same_experiment(tmp_path):
     assert not runs.is_done(tmp_path, cfg)
 
 
+def test_sampler_settings_recorded_before_issue_16_are_the_same_experiment():
+    # Configs before issue 16 kept `backend` and `num_envs` inside `trpo` (TRPO runs) or a
+    # top-level `backend` (BC, evaluated with that backend's default number of envs).
+    trpo = {"iterations": 5}
+    new = {"task": "acrobot", "algo": "gail", "trpo": trpo,
+           "sampler": {"backend": "envpool", "num_envs": 32}}  # fmt: skip
+    old = {"task": "acrobot", "algo": "gail",
+           "trpo": {**trpo, "backend": "envpool", "num_envs": 32}}  # fmt: skip
+    assert runs.comparable(old) == runs.comparable(new)
+    assert runs.comparable({**old, "trpo": {**trpo, "num_envs": 16}}) == runs.comparable(
+        {**new, "sampler": {"backend": "gymnasium", "num_envs": 16}}
+    )  # before `backend` existed
+    assert runs.comparable({**old, "trpo": {**trpo, "num_envs": 8}}) != runs.comparable(new)
+    for task, n in (("acrobot", 32), ("hopper", 16)):
+        bc_old = {"task": task, "algo": "bc", "bc": {"steps": 10}, "backend": "envpool"}
+        bc_new = {"task": task, "algo": "bc", "bc": {"steps": 10},
+                  "sampler": {"backend": "envpool", "num_envs": n}}  # fmt: skip
+        assert runs.comparable(bc_old) == runs.comparable(bc_new)
+    assert runs.comparable({**bc_old, "backend": "gymnasium"}) != runs.comparable(bc_new)
+
+
 def test_recorded_staleness_rule():
     cfg = {"algo_version": 2, "dataset": {"sha256": "a"}}
     assert runs.recorded_staleness(cfg, 2, "a") is None
