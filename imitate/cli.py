@@ -20,6 +20,7 @@ from imitate.cli_common import (
     ResultsOpt,
     SeedOpt,
     SetOpt,
+    TaskArg,
     TensorBoardOpt,
     clean_errors,
     positive,
@@ -70,7 +71,7 @@ def tasks_cmd() -> None:
 @app.command("train-expert")
 @clean_errors
 def train_expert_cmd(
-    task: Annotated[str, typer.Argument(help="Task name (see `imitate tasks`).")],
+    task: TaskArg,
     iterations: Annotated[int | None, typer.Option(help="TRPO iterations.")] = None,
     batch_size: BatchOpt = None,
     seed: SeedOpt = 0,
@@ -95,7 +96,7 @@ def train_expert_cmd(
 @app.command("evaluate")
 @clean_errors
 def evaluate_cmd(
-    task: Annotated[str, typer.Argument(help="Task name.")],
+    task: TaskArg,
     policy: Annotated[
         Path | None, typer.Option(help="Policy file (default: TASK's expert).")
     ] = None,
@@ -138,7 +139,7 @@ def evaluate_cmd(
 @app.command("sample-data")
 @clean_errors
 def sample_data_cmd(
-    task: Annotated[str, typer.Argument(help="Task name.")],
+    task: TaskArg,
     trajectories: Annotated[
         int | None, typer.Option(help="Trajectories to sample (default: the paper's count).")
     ] = None,
@@ -191,7 +192,7 @@ def sample_data_cmd(
 @app.command("export-data")
 @clean_errors
 def export_data_cmd(
-    task: Annotated[str, typer.Argument(help="Task name.")],
+    task: TaskArg,
     minari: Annotated[bool, typer.Option("--minari", help="Write a local Minari dataset.")] = False,
     dataset_id: Annotated[
         str | None, typer.Option(help="Minari dataset id (default imitate/TASK/expert-v0).")
@@ -213,7 +214,7 @@ def export_data_cmd(
 @app.command("import-data")
 @clean_errors
 def import_data_cmd(
-    task: Annotated[str, typer.Argument(help="Task name.")],
+    task: TaskArg,
     minari: Annotated[str, typer.Option("--minari", help="Local Minari dataset id to import.")],
     results: ResultsOpt = Path("results"),
     force: Annotated[bool, typer.Option(help="Replace an existing dataset.")] = False,

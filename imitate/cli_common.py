@@ -100,6 +100,7 @@ def task_with_budget(task: str, iterations: int | None, batch_size: int | None) 
     return t
 
 
+TaskArg = Annotated[str, typer.Argument(help="Task name (see `imitate tasks`).")]
 SeedOpt = Annotated[int, typer.Option(help="Random seed.")]
 BatchOpt = Annotated[int | None, typer.Option(help="Pairs per TRPO iteration.")]
 SetOpt = Annotated[list[str] | None, typer.Option("--set", help="TRPO override KEY=VALUE.")]

@@ -14,6 +14,7 @@ from imitate.cli_common import (
     RestartOpt,
     ResultsOpt,
     SetOpt,
+    TaskArg,
     TensorBoardOpt,
     clean_errors,
     parse_until,
@@ -28,7 +29,7 @@ def run_cmd(
     algo: Annotated[
         str, typer.Argument(help="bc, fem, gtal, gail, an installed plug-in, or MODULE:CLASS.")
     ],
-    task: Annotated[str, typer.Argument(help="Task name.")],
+    task: TaskArg,
     trajectories: Annotated[int, typer.Option(help="Dataset size k (expert trajectories).")],
     seed: Annotated[int, typer.Option(help="Run seed.")] = 0,
     iterations: Annotated[
