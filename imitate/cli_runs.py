@@ -102,13 +102,13 @@ def run_all_cmd(
 
     task_list = sweep.resolve_tasks(tasks)
     algo_list = [a.strip() for a in algos.split(",") if a.strip()]
-    sweep.grid(task_list, algo_list, preset, seeds, backend)  # validates before anything runs
+    jobs_grid = sweep.grid(task_list, algo_list, preset, seeds, backend)  # validates it first
     positive("--jobs", jobs)
     if executor not in ("local", "ray"):
         raise ImitateError(f"unknown executor {executor!r}; choose local or ray")
     stop_at = parse_until(until) if until is not None else None
     if dry_run:
-        rows = sweep.dry_run(task_list, algo_list, preset, results, seeds, backend)
+        rows = sweep.dry_run(jobs_grid, results, preset)
         typer.echo(f"{'task':12} {'algo':14} {'done':>5} {'stale':>6} {'pending':>8} "
                    f"{'failed':>7} {'env steps left':>15}  why stale")  # fmt: skip
         for r in rows:
@@ -133,7 +133,7 @@ def run_all_cmd(
              for p in paper_cells().itertuples()}  # fmt: skip
     typer.echo(f"{'task':12} {'k':>4} {'algo':12} {'runs':>4} {'ours':>18} {'paper':>18} "
                f"{'band':>9}  in band")  # fmt: skip
-    for r in sweep.summary(task_list, algo_list, preset, results, seeds, backend):
+    for r in sweep.summary(jobs_grid, results):
         algo = r["algo"] + (f" l={r['causal_entropy']:g}" if r["causal_entropy"] else "")
         ours = "not run" if r["mean"] is None else f"{r['mean']:.2f} +/- {r['std']:.2f}"
         p = paper.get((r["task"], r["trajectories"], r["algo"], float(r["causal_entropy"])))

@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from imitate.algorithms import resolve
-from imitate.jobs import Job, expert_job, grid
+from imitate.jobs import Job, expert_job
 from imitate.runs import (
     dataset_digest,
     read_json,
@@ -154,17 +154,14 @@ def _progress_rows(out: Path) -> int:
         return 0
 
 
-def dry_run(
-    tasks: list[str],
-    algos: list[str],
-    preset: str,
-    results: Path,
-    seeds: int | None = None,
-    backend: str = "gymnasium",
-) -> list[dict[str, Any]]:
-    """Per task and algorithm: done / pending / failed counts and env steps still to do."""
+def dry_run(jobs: list[Job], results: Path, preset: str) -> list[dict[str, Any]]:
+    """Per task and algorithm of ``jobs`` (a ``grid``): state counts and env steps still to do.
+
+    Then a row for each task's expert, if ``preset``'s is not done.
+    """
     rows: dict[tuple[str, str], dict[str, Any]] = {}
-    for job in grid(tasks, algos, preset, seeds, backend):
+    tasks = list(dict.fromkeys(j.task for j in jobs))
+    for job in jobs:
         algo = job.algo if not job.causal_entropy else f"{job.algo} l={job.causal_entropy:g}"
         row = rows.setdefault((job.task, algo), {"task": job.task, "algo": algo,
                                                  **dict.fromkeys(STATES, 0), "why_stale": "",
@@ -198,19 +195,12 @@ def _steps_trained(out: Path) -> int:
         return 0
 
 
-def summary(
-    tasks: list[str],
-    algos: list[str],
-    preset: str,
-    results: Path,
-    seeds: int | None = None,
-    backend: str = "gymnasium",
-) -> list[dict[str, Any]]:
-    """Mean over runs of per-run mean return, and the population std across runs, per cell."""
+def summary(jobs: list[Job], results: Path) -> list[dict[str, Any]]:
+    """Per cell of ``jobs`` (a ``grid``): mean over done runs of their mean return, and std."""
     import numpy as np
 
     cells: dict[tuple, list[float]] = {}
-    for job in grid(tasks, algos, preset, seeds, backend):
+    for job in jobs:
         key = (job.task, job.trajectories, job.algo, job.causal_entropy)
         cells.setdefault(key, [])
         if status(job, results) == "done":

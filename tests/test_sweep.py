@@ -138,7 +138,7 @@ def test_two_concurrent_sweeps_never_duplicate_a_run(tmp_path, cartpole_results)
 
 def test_dry_run_counts(tmp_path, cartpole_results):
     results = _setup(tmp_path / "r", cartpole_results)
-    rows = sweep.dry_run(["cartpole"], ["gail", "bc"], "smoke", results)
+    rows = sweep.dry_run(sweep.grid(["cartpole"], ["gail", "bc"], "smoke"), results, "smoke")
     assert {r["algo"]: (r["done"], r["pending"], r["env_steps_left"]) for r in rows} == {
         "gail": (0, 2, 2 * 2 * 500), "bc": (0, 2, 0)}  # fmt: skip
 
@@ -197,8 +197,8 @@ def test_an_expert_behind_the_registry_budget_is_pending_and_keeps_its_seed(tmp_
     assert sweep.recorded_seed(out, 0) == 4 and sweep.recorded_seed(tmp_path / "none", 0) == 0
     _write(out / "config.json", {"seed": 4, "trpo": {"iterations": 51}})
     (out / "progress.csv").write_text("iter,env_steps\n0,5000\n1,255000\n")
-    (row,) = [r for r in sweep.dry_run(["mountaincar"], ["bc"], "paper", tmp_path)
-              if r["algo"] == "expert"]  # fmt: skip
+    jobs = sweep.grid(["mountaincar"], ["bc"], "paper")
+    (row,) = [r for r in sweep.dry_run(jobs, tmp_path, "paper") if r["algo"] == "expert"]
     assert row["env_steps_left"] == 101 * 5000 - 255000  # only what the resume still has to do
 
 
@@ -238,8 +238,8 @@ def test_runs_of_an_older_algorithm_version_are_stale_and_dry_run_says_why(cartp
         assert sweep.status(job, cartpole_results) == "stale"
         why = sweep.staleness(job.out_dir(cartpole_results) / "config.json", job, cartpole_results)
         assert why == "older algorithm"
-    rows = {r["algo"]: r for r in sweep.dry_run(["cartpole"], ["gail", "bc"], "smoke",
-                                                 cartpole_results)}  # fmt: skip
+    rows = {r["algo"]: r for r in sweep.dry_run(
+        sweep.grid(["cartpole"], ["gail", "bc"], "smoke"), cartpole_results, "smoke")}  # fmt: skip
     assert rows["gail"]["stale"] == 1 and rows["gail"]["pending"] == 1
     assert rows["gail"]["why_stale"] == "older algorithm x1"
     assert rows["gail"]["env_steps_left"] == 2 * 2 * 500  # both sizes still to run
