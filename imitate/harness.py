@@ -33,6 +33,7 @@ from imitate.runs import (
     provenance,
     read_json,
     run_lock,
+    same_experiment,
     write_json,
 )
 from imitate.samplers import make_sampler
@@ -186,6 +187,7 @@ def run_trpo(
         rows: list[dict[str, Any]] = []
         timing: list[dict[str, Any]] = []
         if ckpt_path.exists():
+            _check_checkpoint_is_this_run(out / "config.json", config, ckpt_path)
             rows, timing = _resume(ckpt_path, state, cfg, sampling, seed)
         eval_path.unlink(missing_ok=True)
         prov = provenance()
@@ -245,6 +247,27 @@ def run_trpo(
         if not keep_checkpoint:
             ckpt_path.unlink(missing_ok=True)
         return record
+
+
+def _check_checkpoint_is_this_run(config_path: Path, config: dict[str, Any], ckpt: Path) -> None:
+    """Refuse to resume a checkpoint of another experiment in the same place.
+
+    The checkpoint's own check (``_resume``) sees only the TRPO config and the seed; the run's
+    ``config.json`` also records the algorithm's version and the dataset's hash, so a run in
+    flight when a fidelity fix landed, or when its dataset was resampled, is not continued on
+    the new code or data.  (``run-all`` restarts such runs itself: they are stale.)
+    """
+    if not config_path.exists():
+        return
+    try:
+        old = read_json(config_path)
+    except ImitateError:
+        return  # an unreadable config: _resume's own comparison decides
+    if not same_experiment(old, config):
+        raise ImitateError(
+            f"{ckpt} belongs to another experiment (an older algorithm version, another "
+            "dataset or another config); rerun with --force to start over"
+        )
 
 
 def _trained_by(config_path: Path, revision: str, iteration: int) -> list[dict[str, Any]]:

@@ -266,6 +266,25 @@ def is_done(out: Path, config: dict[str, Any]) -> bool:
     return comparable(old) == comparable(json.loads(json.dumps(config, default=_json_default)))
 
 
+def same_experiment(old: dict[str, Any], new: dict[str, Any]) -> bool:
+    """Whether a checkpoint made under config ``old`` may be resumed under config ``new``.
+
+    As ``is_done``'s comparison, except that the TRPO budget may differ (an expert is extended
+    by a larger ``--iterations``) and so may the dataset's path (the same file, by its sha256,
+    in another results directory).  An older ``algo_version`` or another dataset is not.
+    """
+
+    def core(config: dict[str, Any]) -> dict[str, Any]:
+        c = comparable(json.loads(json.dumps(config, default=_json_default)))
+        if "trpo" in c:
+            c["trpo"] = {k: v for k, v in c["trpo"].items() if k != "iterations"}
+        if isinstance(c.get("dataset"), dict):
+            c["dataset"] = {k: v for k, v in c["dataset"].items() if k != "path"}
+        return c
+
+    return core(old) == core(new)
+
+
 def comparable(config: dict[str, Any]) -> dict[str, Any]:
     """The part of a run's config that defines the experiment.
 

@@ -12,7 +12,7 @@ from typer.testing import CliRunner
 from imitate import imitation, sweep
 from imitate.cli import app
 from imitate.harness import BUDGET_KEYS, RunStopped
-from imitate.runs import file_sha256
+from imitate.runs import ImitateError, file_sha256
 from imitate.tasks import ALGO_VERSIONS, TASKS
 
 CARTPOLE = TASKS["cartpole"]
@@ -79,6 +79,31 @@ def test_a_stopped_run_resumes_in_a_fresh_clone_bit_identically(cartpole_results
     assert not (moved / "checkpoint.pt").exists()
     trained_by = json.loads((moved / "config.json").read_text())["trained_by"]
     assert [t["from_iteration"] for t in trained_by] in ([0], [0, 3])  # one revision, or two
+
+
+def test_a_checkpoint_of_an_older_algorithm_or_dataset_is_not_resumed(cartpole_results):
+    # GIVEN a GAIL run stopped in flight, WHEN its recorded algorithm version or dataset is not
+    # this code's (a fidelity fix or a resample landed meanwhile), THEN `run` refuses to
+    # continue it in one line, and --force starts it over; the same experiment resumes.
+    with pytest.raises(RunStopped):
+        imitation.run(CARTPOLE, "gail", 1, 0, cartpole_results, iterations=4, batch_size=500,
+                      stop=lambda: True)  # fmt: skip
+    path = _out(cartpole_results) / "config.json"
+    good = json.loads(path.read_text())
+    for key, bad in (("algo_version", 1), ("dataset", {**good["dataset"], "sha256": "0" * 64})):
+        path.write_text(json.dumps({**good, key: bad}))
+        with pytest.raises(ImitateError, match="another experiment.*--force"):
+            imitation.run(CARTPOLE, "gail", 1, 0, cartpole_results, iterations=4, batch_size=500)
+    path.write_text(json.dumps({**good, "dataset": {**good["dataset"], "path": "elsewhere"}}))
+    resumed = imitation.run(CARTPOLE, "gail", 1, 0, cartpole_results, iterations=4,
+                            batch_size=500)  # fmt: skip
+    with pytest.raises(RunStopped):  # the same start again, then a stale config: --force
+        imitation.run(CARTPOLE, "gail", 1, 0, cartpole_results, iterations=4, batch_size=500,
+                      force=True, stop=lambda: True)  # fmt: skip
+    path.write_text(json.dumps({**json.loads(path.read_text()), "algo_version": 1}))
+    again = imitation.run(CARTPOLE, "gail", 1, 0, cartpole_results, iterations=4, batch_size=500,
+                          force=True)  # fmt: skip
+    assert again == resumed  # started over from iteration 0: the same seed gives the same run
 
 
 def _finished(results, k, train_s):
