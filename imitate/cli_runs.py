@@ -86,6 +86,13 @@ def run_all_cmd(
             "would end later, and stop runs in flight then, keeping checkpoints."
         ),
     ] = None,
+    fill: Annotated[
+        bool,
+        typer.Option(
+            help="With --until: start runs until then even if they cannot finish; they "
+            "stop at --until with their checkpoints, so no core idles before it."
+        ),
+    ] = False,
     tensorboard: TensorBoardOpt = None,
     interleave: Annotated[
         bool,
@@ -107,6 +114,8 @@ def run_all_cmd(
     if executor not in ("local", "ray"):
         raise ImitateError(f"unknown executor {executor!r}; choose local or ray")
     stop_at = parse_until(until) if until is not None else None
+    if fill and stop_at is None:
+        raise ImitateError("--fill needs --until (the time at which the started runs stop)")
     if dry_run:
         rows = sweep.dry_run(jobs_grid, results, preset)
         typer.echo(f"{'task':12} {'algo':14} {'done':>5} {'stale':>6} {'pending':>8} "
@@ -125,8 +134,9 @@ def run_all_cmd(
     ex = sweep.local_executor(run_jobs) if executor == "local" else sweep.ray_executor(ray_address)
     t0 = time.monotonic()
     counts = sweep.sweep(task_list, algo_list, preset, results, ex, seeds, force, typer.echo,
-                         backend, {"jobs": run_jobs, "executor": executor, "until": until},
-                         stop_at, tensorboard, interleave)  # fmt: skip
+                         backend, {"jobs": run_jobs, "executor": executor, "until": until,
+                                   "fill": fill},
+                         stop_at, tensorboard, interleave, fill)  # fmt: skip
     from imitate.report import paper_cells, write_report
 
     paper = {(p.task, p.trajectories, p.algo, float(p.causal_entropy)): p

@@ -99,9 +99,17 @@ class Deadline:
     """Wall-clock time (``time.time()``) at which runs in flight stop, keeping checkpoints."""
     estimates: dict[str, float]
     """Job label -> estimated seconds still needed; a job without one is assumed to fit."""
+    fill: bool = False
+    """``--fill``: start jobs until ``stop_at`` whether or not they can finish by then."""
 
     def fits(self, job: Job) -> bool:
-        """Whether ``job`` is expected to finish before ``stop_at`` if started now."""
+        """Whether to start ``job`` now.
+
+        It is, if expected to finish before ``stop_at``; with ``fill``, if ``stop_at`` has not
+        come (the job then stops there with its checkpoint).
+        """
+        if self.fill:
+            return not self.passed()
         return time.time() + self.estimates.get(job.label, 0.0) <= self.stop_at
 
     def passed(self) -> bool:

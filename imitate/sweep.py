@@ -113,6 +113,7 @@ def sweep(
     until: float | None = None,
     tensorboard: Path | None = None,
     interleaved: bool = False,
+    fill: bool = False,
 ) -> dict[str, int]:
     """Run the whole pipeline for the grid; returns counts of done / failed / locked jobs.
 
@@ -120,8 +121,9 @@ def sweep(
     which options, what it did), rewritten after every finished job.  ``until`` (a
     ``time.time()``) is ``run-all --until``: jobs expected to end after it are not started
     (``deferred``), and TRPO runs and experts still going at it stop with their checkpoints
-    (``stopped``), for the next invocation to resume.  ``interleaved`` runs the grid in the
-    order of ``interleave``.
+    (``stopped``), for the next invocation to resume; with ``fill`` jobs are started until
+    ``until`` whether or not they can finish (every core busy to the end).  ``interleaved`` runs
+    the grid in the order of ``interleave``.
     """
     runs = grid(tasks, algos, preset, seeds, backend)
     if interleaved:
@@ -171,7 +173,7 @@ def sweep(
     deadline = None
     if until is not None:
         est = {j.label: e for j in todo_runs if (e := estimate_seconds(j, results)) is not None}
-        deadline = Deadline(until, est)
+        deadline = Deadline(until, est, fill)
     try:
         if todo_experts:
             executor(todo_experts, results, False, done, deadline)

@@ -152,6 +152,50 @@ def test_until_starts_no_run_that_would_end_later(cartpole_results):
     assert not list(cartpole_results.glob("runs/cartpole/gail/trajs-4/*/progress.csv"))
 
 
+@pytest.mark.slow
+def test_fill_starts_runs_that_cannot_finish_and_stops_them_at_until(cartpole_results):
+    # GIVEN the same 10-hour estimate, WHEN run-all --until is 25 s away with --fill, THEN the
+    # next run starts anyway and stops at --until with its checkpoint; the rest do not start.
+    _finished(cartpole_results, 1, 36000.0)
+    (cartpole_results / "experts/cartpole/eval.json").write_text("{}")
+    until = (datetime.now() + timedelta(seconds=25)).strftime("%Y-%m-%dT%H:%M:%S")
+    args = [
+        "run-all",
+        "--tasks",
+        "cartpole",
+        "--algos",
+        "gail",
+        "--preset",
+        "paper",
+        "--seeds",
+        "1",
+        "--jobs",
+        "1",
+        "--until",
+        until,
+        "--fill",
+        "--results",
+        str(cartpole_results),
+    ]
+    result = CliRunner().invoke(app, args)  # fmt: skip
+    assert result.exit_code == 0, result.output
+    assert "1 runs stopped with their checkpoints, 2 not started" in result.output
+    out = _out(cartpole_results, k=4)
+    assert (out / "checkpoint.pt").exists() and not (out / "eval.json").exists()
+    assert 0 < len(_rows(out)) < 301
+    listed = CliRunner().invoke(app, ["in-flight", "--results", str(cartpole_results)])
+    assert listed.output.split() == [str(out / "checkpoint.pt")]
+
+
+def test_fill_needs_until(cartpole_results):
+    result = CliRunner().invoke(app, ["run-all", "--fill", "--results", str(cartpole_results)])
+    assert result.exit_code == 1
+    assert (
+        result.output.strip()
+        == "error: --fill needs --until (the time at which the started runs stop)"
+    )
+
+
 def test_estimate_falls_back_to_the_experts_rate(cartpole_results):
     (cartpole_results / "experts/cartpole/timing.csv").write_text(
         "iter,sample_s,update_s,steps_per_s\n0,1,1,10000\n1,1,1,20000\n2,1,1,30000\n"
