@@ -125,10 +125,29 @@ def table1(results: Path) -> pd.DataFrame:
         row["expert scaled (ours vs paper)"] = "not run" if np.isnan(scaled) else f"{scaled:.3f}"
         training, stale = _expert_training(results, name)
         row["expert training (ours)"] = training
+        gain = expert_gain(results / "experts" / name / "progress.csv")
+        row["expert gain, last 100 its"] = "—" if gain is None else f"{100 * gain:+.1f}%"
         if ours and stale:
             row["expert (ours)"] += " (dataset of an earlier expert)"
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+def expert_gain(progress: Path, span: int = 100, window: int = 20) -> float | None:
+    """Relative rise of an expert's training-batch return over its last ``span`` iterations.
+
+    The mean ``return_mean`` of the last ``window`` iterations against that of the ``window``
+    iterations ``span`` earlier, over the latter's magnitude (issue 15: train on while this
+    exceeds 3% per 100 iterations).  None: no progress, or fewer than ``span + window`` rows.
+    """
+    try:
+        r = pd.read_csv(progress)["return_mean"].to_numpy(dtype=float)
+    except (OSError, ValueError, KeyError, pd.errors.EmptyDataError):
+        return None
+    if len(r) < span + window:
+        return None
+    late, early = r[-window:].mean(), r[-span - window : -span].mean()
+    return float((late - early) / abs(early)) if early else None
 
 
 def _expert_training(results: Path, task: str) -> tuple[str, bool]:

@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from imitate import figures, report
+from imitate import figures, report, tables
 from imitate.runs import file_sha256
 from imitate.tasks import ALGOS
 
@@ -319,3 +319,16 @@ def test_ordering_study_sits_beside_the_default_cells(tmp_path):
     assert row["start: first-k return"] == -70.0
     assert row["paper"] == "-130.60 ± 36.10"
     assert "how much of the small-data cells" in (tmp_path / "report/README.md").read_text()
+
+
+def test_expert_gain_over_the_last_100_iterations(tmp_path):
+    # Issue 15's rule: train an expert on while its batch return rises > 3% per 100 iterations.
+    path = tmp_path / "progress.csv"
+    path.write_text("iter,return_mean\n" + "".join(f"{i},{i}\n" for i in range(140)))
+    # the last 20 iterations average 129.5, the 20 a hundred earlier 29.5
+    assert tables.expert_gain(path) == pytest.approx(100 / 29.5)
+    path.write_text("iter,return_mean\n" + "".join(f"{i},{-50}\n" for i in range(140)))
+    assert tables.expert_gain(path) == 0.0
+    path.write_text("iter,return_mean\n" + "".join(f"{i},{i}\n" for i in range(119)))
+    assert tables.expert_gain(path) is None  # too short to compare
+    assert tables.expert_gain(tmp_path / "missing.csv") is None
