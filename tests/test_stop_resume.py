@@ -154,11 +154,11 @@ def test_until_starts_no_run_that_would_end_later(cartpole_results):
 
 @pytest.mark.slow
 def test_fill_starts_runs_that_cannot_finish_and_stops_them_at_until(cartpole_results):
-    # GIVEN the same 10-hour estimate, WHEN run-all --until is 25 s away with --fill, THEN the
+    # GIVEN the same 10-hour estimate, WHEN run-all --until is 12 s away with --fill, THEN the
     # next run starts anyway and stops at --until with its checkpoint; the rest do not start.
     _finished(cartpole_results, 1, 36000.0)
     (cartpole_results / "experts/cartpole/eval.json").write_text("{}")
-    until = (datetime.now() + timedelta(seconds=25)).strftime("%Y-%m-%dT%H:%M:%S")
+    until = (datetime.now() + timedelta(seconds=12)).strftime("%Y-%m-%dT%H:%M:%S")
     args = [
         "run-all",
         "--tasks",
