@@ -55,15 +55,9 @@ class EnvPoolSampler(Sampler):
             return self._make(self.task.env_id, num_envs=n, batch_size=n, num_threads=1, seed=seed,
                               max_episode_steps=self.task.horizon)  # fmt: skip
 
-    def sample(
-        self,
-        actor: Actor,
-        seed: int | tuple[int, ...],
-        min_steps: int | None = None,
-        episodes: int | None = None,
-        length_hint: float | None = None,
-    ) -> Batch:
-        """Complete trajectories: until at least ``min_steps`` pairs, or exactly ``episodes``.
+    def _collect(self, actor: Actor, seq: np.random.SeedSequence, min_steps: int | None,
+                 episodes: int | None, length_hint: float | None) -> Batch:  # fmt: skip
+        """``sample`` on an EnvPool pool.
 
         Every pool step is written whole into step-major buffers (a few numpy calls per step,
         whatever the number of envs); trajectories are cut out of them afterwards.  With a
@@ -72,10 +66,7 @@ class EnvPoolSampler(Sampler):
         every env it holds (its fixed cost is tens of microseconds), and the batch lasts about
         one episode instead of two rounds whose second leaves most envs idle.
         """
-        if (min_steps is None) == (episodes is None):
-            raise ValueError("give exactly one of min_steps and episodes")
         task, horizon = self.task, self.task.horizon
-        seq = np.random.SeedSequence(list(np.atleast_1d(seed)))
         rng = np.random.default_rng(seq)
         # Until an episode ends, running episodes are projected at the hint less 10%, so the
         # pool starts them all at once and a short fall rarely needs a second round.

@@ -125,13 +125,19 @@ class Sampler:
         New episodes start only while the quota is unmet, and every started episode is
         finished (as Ho's sampler finishes pending rollouts), so short episodes are not
         over-represented.  ``seed`` fixes env resets and action noise.  ``length_hint`` (the
-        expected episode length) only sizes EnvPool's pool; this sampler ignores it.
+        expected episode length) only sizes EnvPool's pool (``EnvPoolSampler``, which shares
+        this method and replaces ``_collect``).
         """
         if (min_steps is None) == (episodes is None):
             raise ValueError("give exactly one of min_steps and episodes")
+        seq = np.random.SeedSequence(list(np.atleast_1d(seed)))
+        return self._collect(actor, seq, min_steps, episodes, length_hint)
+
+    def _collect(self, actor: Actor, seq: np.random.SeedSequence, min_steps: int | None,
+                 episodes: int | None, length_hint: float | None) -> Batch:  # fmt: skip
+        """``sample`` on Gymnasium's envs (``length_hint`` unused)."""
         task, envs = self.task, self.envs
         n_envs, horizon, obs_dim = len(envs), task.horizon, task.obs_dim
-        seq = np.random.SeedSequence(list(np.atleast_1d(seed)))
         rng = np.random.default_rng(seq)
         env_seeds = seq.spawn(1)[0].generate_state(n_envs)
         act_shape = () if task.discrete else (task.act_dim,)
