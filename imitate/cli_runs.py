@@ -160,8 +160,9 @@ def run_all_cmd(
                f"{counts['locked']} left to another sweep")  # fmt: skip
     if counts["stopped"] or counts["deferred"]:
         typer.echo(f"--until: {counts['stopped']} runs stopped with their checkpoints, "
-                   f"{counts['deferred']} not started. Commit them (git add -A {results} && "
-                   "git commit) and rerun this command to resume, on any machine.")  # fmt: skip
+                   f"{counts['deferred']} not started. Commit the checkpoints (git add -f "
+                   f"$(imitate in-flight --results {results}) && git add -A {results} && git "
+                   "commit) and rerun this command to resume, on any machine.")  # fmt: skip
     typer.echo(f"report of {info['runs']} runs, with the paper's numbers beside ours: "
                f"{info['out']}/README.md")  # fmt: skip
     if counts["failed"]:
