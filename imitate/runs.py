@@ -292,8 +292,10 @@ def comparable(config: dict[str, Any]) -> dict[str, Any]:
     added in later revisions with their defaults, so older finished runs still count.
     """
     from imitate.config import (
+        SamplerConfig,
         default_num_envs,
         split_sampler,
+        to_dict,
         with_algo_defaults,
         with_trpo_defaults,
     )
@@ -302,7 +304,7 @@ def comparable(config: dict[str, Any]) -> dict[str, Any]:
     out = with_algo_defaults(out)
     if "trpo" in out:
         # Before issue 16 the sampler's settings were recorded inside ``trpo``.
-        legacy = {"backend": "gymnasium", "num_envs": 16, **split_sampler(out["trpo"])[1]}
+        legacy = {**to_dict(SamplerConfig()), **split_sampler(out["trpo"])[1]}
         out["sampler"] = out.get("sampler") or legacy
         out["trpo"] = with_trpo_defaults(out["trpo"])
     elif "bc" in out and "sampler" not in out:

@@ -118,6 +118,13 @@ def _finished(results, k, train_s):
     (out / "wall.json").write_text(json.dumps({"train_s": train_s}))
 
 
+def _run_all_until(results, until, *extra):
+    """``run-all`` of CartPole GAIL, paper budget, one seed, one job, stopping at ``until``."""
+    args = ["run-all", "--tasks", "cartpole", "--algos", "gail", "--preset", "paper", "--seeds",
+            "1", "--jobs", "1", "--until", until, *extra, "--results", str(results)]  # fmt: skip
+    return CliRunner().invoke(app, args)
+
+
 def test_until_starts_no_run_that_would_end_later(cartpole_results):
     # GIVEN a finished paper-budget GAIL run that took 10 hours, WHEN run-all --until is 30
     # minutes away, THEN the other sizes of that block are not started, and it says so.
@@ -126,26 +133,7 @@ def test_until_starts_no_run_that_would_end_later(cartpole_results):
     assert sweep.estimate_seconds(job, cartpole_results) == 36000.0
     (cartpole_results / "experts/cartpole/eval.json").write_text("{}")  # a finished expert
     until = (datetime.now() + timedelta(minutes=30)).strftime("%Y-%m-%dT%H:%M:%S")
-    result = CliRunner().invoke(
-        app,
-        [
-            "run-all",
-            "--tasks",
-            "cartpole",
-            "--algos",
-            "gail",
-            "--preset",
-            "paper",
-            "--seeds",
-            "1",
-            "--jobs",
-            "1",
-            "--until",
-            until,
-            "--results",
-            str(cartpole_results),
-        ],
-    )
+    result = _run_all_until(cartpole_results, until)
     assert result.exit_code == 0, result.output
     assert result.output.count("not started: would not finish before --until") == 3
     assert "0 runs stopped with their checkpoints, 3 not started" in result.output
@@ -159,25 +147,7 @@ def test_fill_starts_runs_that_cannot_finish_and_stops_them_at_until(cartpole_re
     _finished(cartpole_results, 1, 36000.0)
     (cartpole_results / "experts/cartpole/eval.json").write_text("{}")
     until = (datetime.now() + timedelta(seconds=12)).strftime("%Y-%m-%dT%H:%M:%S")
-    args = [
-        "run-all",
-        "--tasks",
-        "cartpole",
-        "--algos",
-        "gail",
-        "--preset",
-        "paper",
-        "--seeds",
-        "1",
-        "--jobs",
-        "1",
-        "--until",
-        until,
-        "--fill",
-        "--results",
-        str(cartpole_results),
-    ]
-    result = CliRunner().invoke(app, args)  # fmt: skip
+    result = _run_all_until(cartpole_results, until, "--fill")
     assert result.exit_code == 0, result.output
     assert "1 runs stopped with their checkpoints, 2 not started" in result.output
     out = _out(cartpole_results, k=4)
