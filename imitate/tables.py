@@ -1,8 +1,9 @@
 """Tables 1-3 from the run files (no torch), and the Markdown / CSV / LaTeX writers.
 
 A Table 3 cell is, as in the camera-ready appendix, the mean over runs of each run's mean
-return, +/- the population std across runs of those per-run means.  Cells run with fewer runs
-or a smaller budget than the paper are flagged; cells not run say so, never zero.
+return, +/- the population std across runs of those per-run means (one run: its std over its
+evaluation rollouts, as the paper's one-policy MuJoCo cells).  Cells run with fewer runs or a
+smaller budget than the paper are flagged; cells not run say so, never zero.
 """
 
 from __future__ import annotations
@@ -69,6 +70,7 @@ def collect(results: Path, root: str = "runs") -> Collected:
         row.update(
             stale=recorded_staleness(cfg, ALGO_VERSIONS.get(row["algo"]), digest) or "",
             mean_return=float(returns.mean()),
+            return_std=float(returns.std()),  # over this run's rollouts, population (ddof 0)
             episodes=len(returns),
             iterations=trpo.get("iterations", cfg.get("bc", {}).get("steps")),
             batch_size=trpo.get("batch_size"),
@@ -77,7 +79,7 @@ def collect(results: Path, root: str = "runs") -> Collected:
             path=str(run),
         )
         rows.append(row)
-    cols = [*RUN_KEYS, "stale", "mean_return", "episodes", "iterations", "batch_size",
+    cols = [*RUN_KEYS, "stale", "mean_return", "return_std", "episodes", "iterations", "batch_size",
             "env_steps", "wall_s", "path"]  # fmt: skip
     return Collected(pd.DataFrame(rows, columns=cols), problems)
 
@@ -244,10 +246,18 @@ def _table3_cell(runs: pd.DataFrame, task: str, k: int, algo: str, lam: float,
     ):
         flags.append("smaller budget")  # fmt: skip
     inside = bool(abs(means.mean() - paper_mean) <= band) if len(means) and band == band else None
+    # The ± is the population std across runs of the per-run means (SPEC.md section 7). A cell of
+    # one run has no such spread; it gets that run's std over its evaluation rollouts, which is
+    # what the paper's one-policy MuJoCo cells report ("computed over 50 trajectories", App. B).
+    if len(means) == 1:
+        n = int(sel.episodes.iloc[0])
+        std, std_over = float(sel.return_std.iloc[0]), f"{n} rollout{'s' * (n != 1)}"
+    else:
+        std, std_over = (float(means.std()), "runs") if len(means) else (np.nan, "")
     return {
         "task": task, "trajectories": k, "algo": algo, "causal_entropy": lam, "runs": len(means),
         "mean": float(means.mean()) if len(means) else np.nan,
-        "std": float(means.std()) if len(means) else np.nan,  # population std (ddof 0)
+        "std": std, "std_over": std_over,
         "paper_mean": paper_mean, "paper_std": paper_std,
         "flags": "; ".join(flags) if len(means) else "not run",
         "band": band, "within_band": inside,
@@ -275,7 +285,9 @@ def table3_wide(t3: pd.DataFrame) -> pd.DataFrame:
         for r in g.itertuples():
             name = display(r.algo) + (f" λ={r.causal_entropy:g}" if task == "reacher"
                                          and r.algo == "gail" else "")  # fmt: skip
-            ours = pm(r.mean, r.std) + (f" (n={r.runs})" if r.runs else "")
+            ours = pm(r.mean, r.std) + (
+                f" (n={r.runs})" if r.runs > 1 else f" (n=1; ± over {r.std_over})" if r.runs else ""
+            )
             if r.flags and r.flags != "not run":
                 ours += f" [{r.flags}]"
             row[f"{name} (ours)"] = ours

@@ -77,7 +77,9 @@ def test_table3_cells_by_hand(tmp_path):
     # per-run means are the 2-decimal values of SPEC.md, so the std agrees to 0.01
     assert round(acro["mean"], 2) == -130.60 and acro["std"] == pytest.approx(36.10, abs=0.01)
     one = t3.loc[("cartpole", "gail", 4)]
-    assert (one["runs"], one["mean"], one["std"]) == (1, 190.0, 0.0)
+    # one run: the ± is its std over its rollouts (population), as the paper's one-policy cells
+    assert (one["runs"], one["mean"], one["std_over"]) == (1, 190.0, "3 rollouts")
+    assert one["std"] == pytest.approx(np.std([180.0, 190.0, 200.0]))
     assert one["flags"] == "1/7 runs" and one["paper_mean"] == 200.0
     assert "smaller budget" in t3.loc[("cartpole", "fem", 4)]["flags"]
     missing = t3.loc[("mountaincar", "gail", 10)]
@@ -146,7 +148,7 @@ def test_write_report_tables_figures_readme(tmp_path):
     assert "155.00 ± 5.00 (n=2) [2/7 runs]" in readme and "not run" in readme
     assert "imitate report" in readme
     reacher = (out / "table3_reacher.md").read_text()
-    assert "-10.00 ± 0.00 (n=1) [1/7 runs]" in reacher and "-11.00" in reacher
+    assert "-10.00 ± 0.00 (n=1; ± over 1 rollout) [1/7 runs]" in reacher and "-11.00" in reacher
 
 
 def test_report_does_not_import_torch(tmp_path):
