@@ -22,6 +22,17 @@ def to_unit(x: np.ndarray | float, bounds: tuple[float, float]) -> Any:
     return (np.asarray(x) - lo) / (hi - lo) if hi != lo else np.asarray(x) * np.nan
 
 
+def scaled_points(runs: pd.DataFrame, bounds: tuple[float, float]) -> pd.DataFrame:
+    """Per dataset size of ``runs`` (one task and method): scaled mean, std and run count.
+
+    The std is the population std across runs (ddof 0), the same spread as Table 3's ± (SPEC.md
+    section 7); one run has none (0).
+    """
+    s = pd.Series(to_unit(runs.mean_return.to_numpy(dtype=float), bounds), index=runs.index)
+    g = s.groupby(runs.trajectories)
+    return pd.DataFrame({"mean": g.mean(), "std": g.std(ddof=0), "count": g.count()})
+
+
 def save_figure(fig: Any, out: Path, name: str) -> list[Path]:
     """Save ``fig`` as ``out/NAME.png`` and ``.pdf``; returns the paths."""
     paths = []
@@ -57,8 +68,7 @@ def figures(runs: pd.DataFrame, t1: pd.DataFrame, t3: pd.DataFrame, results: Pat
     if len(reacher) and "reacher" in scale["ours"]:  # Reacher's causal-entropy study
         fig, ax = plt.subplots(figsize=(4, 3))
         for (algo, lam), g in reacher.groupby(["algo", "causal_entropy"]):
-            s = g.assign(s=to_unit(g.mean_return.to_numpy(), scale["ours"]["reacher"]))
-            m = s.groupby("trajectories").s.agg(["mean", "std"]).fillna(0)
+            m = scaled_points(g, scale["ours"]["reacher"])
             label = "BC" if algo == "bc" else f"GAIL λ={lam:g}"
             ax.errorbar(m.index, m["mean"], m["std"], marker="o", capsize=2, label=label)
         ax.set(xlabel="expert trajectories", ylabel="scaled return", title="reacher")
@@ -98,8 +108,7 @@ def _scaled_panels(runs: pd.DataFrame, t3: pd.DataFrame, scale: dict[str, Any],
         for algo, c in colors.items():
             sel = runs[(runs.task == task) & (runs.algo == algo)]
             if len(sel):
-                sel = sel.assign(s=to_unit(sel.mean_return.to_numpy(), scale["ours"][task]))
-                g = sel.groupby("trajectories").s.agg(["mean", "std", "count"]).fillna(0)
+                g = scaled_points(sel, scale["ours"][task])
                 ax.plot(g.index, g["mean"], "-o", color=c, label=display(algo), ms=3)
                 ax.fill_between(g.index, g["mean"] - g["std"], g["mean"] + g["std"],
                                 color=c, alpha=0.2)  # fmt: skip

@@ -334,3 +334,12 @@ def test_expert_gain_over_the_last_100_iterations(tmp_path):
     path.write_text("iter,return_mean\n" + "".join(f"{i},{i}\n" for i in range(119)))
     assert tables.expert_gain(path) is None  # too short to compare
     assert tables.expert_gain(tmp_path / "missing.csv") is None
+
+
+def test_figure_points_are_scaled_with_table3s_population_std():
+    # Three runs at k=4 and one at k=11, scaled with random -> 0 and expert 100 -> 1.
+    runs = pd.DataFrame({"trajectories": [4, 4, 4, 11], "mean_return": [50.0, 70.0, 90.0, 40.0]})
+    pts = figures.scaled_points(runs, (0.0, 100.0))
+    assert pts.loc[4, "mean"] == pytest.approx(0.7) and pts.loc[4, "count"] == 3
+    assert pts.loc[4, "std"] == pytest.approx(np.std([0.5, 0.7, 0.9]))  # ddof 0, as Table 3
+    assert (pts.loc[11, "mean"], pts.loc[11, "std"], pts.loc[11, "count"]) == (0.4, 0.0, 1)
