@@ -118,17 +118,24 @@ def run_all_cmd(
         raise ImitateError("--fill needs --until (the time at which the started runs stop)")
     if dry_run:
         rows = sweep.dry_run(jobs_grid, results, preset)
-        typer.echo(f"{'task':12} {'algo':14} {'done':>5} {'stale':>6} {'pending':>8} "
-                   f"{'failed':>7} {'env steps left':>15}  why stale")  # fmt: skip
+        typer.echo(f"{'task':12} {'algo':14} {'done':>5} {'stale':>6} {'pending':>8} {'failed':>7} "
+                   f"{'env steps left':>15} {'core-h left':>11}  why stale")  # fmt: skip
         for r in rows:
             typer.echo(f"{r['task']:12} {r['algo']:14} {r['done']:5} {r['stale']:6} "
-                       f"{r['pending']:8} {r['failed']:7} {r['env_steps_left']:15,}  "
+                       f"{r['pending']:8} {r['failed']:7} {r['env_steps_left']:15,} "
+                       f"{_core_hours(r['core_h_left'], r['unestimated']):>11}  "
                        f"{r['why_stale']}".rstrip())  # fmt: skip
+        unestimated = sum(r["unestimated"] for r in rows)
         typer.echo(f"total: {sum(r['done'] for r in rows)} done, "
                    f"{sum(r['stale'] for r in rows)} stale (rerun), "
                    f"{sum(r['pending'] for r in rows)} pending, "
                    f"{sum(r['failed'] for r in rows)} failed; "
-                   f"env steps left: {sum(r['env_steps_left'] for r in rows):,}")  # fmt: skip
+                   f"env steps left: {sum(r['env_steps_left'] for r in rows):,}; "
+                   f"core-hours left at the pace measured here: "
+                   f"{_core_hours(sum(r['core_h_left'] for r in rows), unestimated)}"
+                   + (f" ({unestimated} job{'s' * (unestimated != 1)} with nothing measured "
+                      "to go by)"
+                      if unestimated else ""))  # fmt: skip
         return
     run_jobs = jobs or os.cpu_count() or 1
     ex = sweep.local_executor(run_jobs) if executor == "local" else sweep.ray_executor(ray_address)
@@ -170,6 +177,13 @@ def run_all_cmd(
 
 
 @clean_errors
+def _core_hours(hours: float, unestimated: int) -> str:
+    """Estimated core-hours as printed: "+" where some jobs had no estimate, "-" for none left."""
+    if unestimated and not hours:
+        return "?"
+    return f"{hours:.1f}" + ("+" if unestimated else "") if hours or unestimated else "-"
+
+
 def in_flight_cmd(results: ResultsOpt = Path("results")) -> None:
     """Print the checkpoint of every unfinished imitation run, one path a line.
 

@@ -117,13 +117,14 @@ class Deadline:
         return time.time() >= self.stop_at
 
 
-def estimate_seconds(job: Job, results: Path) -> float | None:
+def estimate_seconds(job: Job, results: Path, resume: bool = True) -> float | None:
     """Seconds ``job`` still needs on one core, from what this results directory measured.
 
     The median training time of finished runs of the same task, algorithm, weight and budget
     (their ``wall.json``); failing that, the job's env steps at the task's expert rate
     (``timing.csv``) plus 15% (the cost learner and the budget curve).  A run with a
-    checkpoint needs only the share of its iterations still to do.  None: nothing measured.
+    checkpoint needs only the share of its iterations still to do (unless not ``resume``: a
+    stale run starts over).  None: nothing measured.
     """
     if job.kind != "run":
         return None
@@ -140,18 +141,11 @@ def estimate_seconds(job: Job, results: Path) -> float | None:
             continue
     if secs:
         est = sorted(secs)[len(secs) // 2]
-    elif job.algo != "bc":
-        try:
-            with open(results / "experts" / job.task / "timing.csv") as f:
-                header, *rows = f.read().splitlines()
-            col = header.split(",").index("steps_per_s")
-            rates = sorted(float(r.split(",")[col]) for r in rows)
-            est = 1.15 * job.env_steps / rates[len(rates) // 2]
-        except (OSError, ValueError, IndexError, ZeroDivisionError):
-            return None
+    elif job.algo != "bc" and (rate := _median_rate(results / "experts" / job.task)):
+        est = 1.15 * job.env_steps / rate
     else:
         return None
-    done = _progress_rows(out) if (out / "checkpoint.pt").exists() else 0
+    done = _progress_rows(out) if resume and (out / "checkpoint.pt").exists() else 0
     return est * max(iters - done, 0) / iters
 
 
@@ -163,9 +157,13 @@ def _progress_rows(out: Path) -> int:
 
 
 def dry_run(jobs: list[Job], results: Path, preset: str) -> list[dict[str, Any]]:
-    """Per task and algorithm of ``jobs`` (a ``grid``): state counts and env steps still to do.
+    """Per task and algorithm of ``jobs`` (a ``grid``): state counts and what is still to do.
 
-    Then a row for each task's expert, if ``preset``'s is not done.
+    ``env_steps_left`` counts only what a run in flight has still to do (it resumes from its
+    checkpoint); ``core_h_left`` is the estimated core-hours at this results directory's
+    measured pace (``estimate_seconds``), over the ``estimated`` jobs that have a measurement
+    (``unestimated``: those without one).  Then a row for each task's expert, if ``preset``'s
+    is not done.
     """
     rows: dict[tuple[str, str], dict[str, Any]] = {}
     tasks = list(dict.fromkeys(j.task for j in jobs))
@@ -173,7 +171,8 @@ def dry_run(jobs: list[Job], results: Path, preset: str) -> list[dict[str, Any]]
         algo = job.algo if not job.causal_entropy else f"{job.algo} l={job.causal_entropy:g}"
         row = rows.setdefault((job.task, algo), {"task": job.task, "algo": algo,
                                                  **dict.fromkeys(STATES, 0), "why_stale": "",
-                                                 "env_steps_left": 0})  # fmt: skip
+                                                 "env_steps_left": 0, "core_h_left": 0.0,
+                                                 "unestimated": 0})  # fmt: skip
         st = status(job, results)
         row[st] += 1
         if st == "stale":
@@ -181,16 +180,40 @@ def dry_run(jobs: list[Job], results: Path, preset: str) -> list[dict[str, Any]]
             reasons = dict(r.rsplit(" x", 1) for r in row["why_stale"].split("; ") if r)
             reasons[str(why)] = str(int(reasons.get(str(why), 0)) + 1)
             row["why_stale"] = "; ".join(f"{k} x{v}" for k, v in reasons.items())
-        if st != "done":
-            row["env_steps_left"] += job.env_steps
+        if st == "done":
+            continue
+        out = job.out_dir(results)
+        resumes = st != "stale" and (out / "checkpoint.pt").exists()
+        row["env_steps_left"] += max(job.env_steps - _steps_trained(out), 0) if resumes else (
+            job.env_steps)  # fmt: skip
+        est = estimate_seconds(job, results, resume=st != "stale")
+        if est is None:
+            row["unestimated"] += 1
+        else:
+            row["core_h_left"] += est / 3600
     for t in tasks:
         ej = expert_job(t, preset)
         if status(ej, results) != "done":
-            left = max(ej.env_steps - _steps_trained(ej.out_dir(results)), 0)  # it resumes
+            out = ej.out_dir(results)
+            left = max(ej.env_steps - _steps_trained(out), 0)  # it resumes
+            rate = _median_rate(out)
             rows[(t, "expert")] = {"task": t, "algo": "expert", **dict.fromkeys(STATES, 0),
-                                   "pending": 1, "why_stale": "",
-                                   "env_steps_left": left}  # fmt: skip
+                                   "pending": 1, "why_stale": "", "env_steps_left": left,
+                                   "core_h_left": left / rate / 3600 if rate else 0.0,
+                                   "unestimated": 0 if rate else 1}  # fmt: skip
     return list(rows.values())
+
+
+def _median_rate(out: Path) -> float | None:
+    """Median env steps per second of an expert's finished iterations (``timing.csv``)."""
+    try:
+        with open(out / "timing.csv") as f:
+            header, *rows = f.read().splitlines()
+        col = header.split(",").index("steps_per_s")
+        rates = sorted(float(r.split(",")[col]) for r in rows)
+        return rates[len(rates) // 2] or None  # a zero rate measures nothing
+    except (OSError, ValueError, IndexError):
+        return None
 
 
 def _steps_trained(out: Path) -> int:

@@ -141,6 +141,47 @@ def test_dry_run_counts(tmp_path, cartpole_results):
     rows = sweep.dry_run(sweep.grid(["cartpole"], ["gail", "bc"], "smoke"), results, "smoke")
     assert {r["algo"]: (r["done"], r["pending"], r["env_steps_left"]) for r in rows} == {
         "gail": (0, 2, 2 * 2 * 500), "bc": (0, 2, 0)}  # fmt: skip
+    # nothing measured yet (no finished run, no expert timing): no estimate
+    assert {r["algo"]: (r["core_h_left"], r["unestimated"]) for r in rows} == {
+        "gail": (0.0, 2), "bc": (0.0, 2)}  # fmt: skip
+
+
+def test_dry_run_estimates_core_hours_and_counts_only_what_a_resume_still_does(
+    cartpole_results,
+):
+    from imitate.cli_runs import _core_hours
+    from imitate.demos import file_sha256
+
+    digest = file_sha256(cartpole_results / "data/cartpole/demos.npz")
+    first, second = sweep.grid(["cartpole"], ["gail"], "smoke")  # k = 1 and 4, 2 x 500 pairs
+    cfg = {"task": "cartpole", "algo": "gail", "trajectories": first.trajectories, "seed": 0,
+           "causal_entropy": 0.0, "algo_version": 2, "trpo": {"iterations": 2, "batch_size": 500},
+           "dataset": {"sha256": digest}}  # fmt: skip
+    done = first.out_dir(cartpole_results)
+    _write(done / "config.json", cfg)
+    _write(done / "eval.json", {"mean": 1.0})
+    _write(done / "wall.json", {"train_s": 7200.0})  # a finished run took 2 h on this machine
+    (row,) = [r for r in sweep.dry_run([first, second], cartpole_results, "smoke")
+              if r["algo"] == "gail"]  # fmt: skip
+    assert (row["done"], row["pending"], row["env_steps_left"]) == (1, 1, 1000)
+    assert (row["core_h_left"], row["unestimated"]) == (2.0, 0)
+    # the second run stopped after 1 of its 2 iterations: half its steps and time are left
+    flight = second.out_dir(cartpole_results)
+    flight.mkdir(parents=True)
+    (flight / "checkpoint.pt").write_bytes(b"ckpt")
+    (flight / "progress.csv").write_text("iter,env_steps\n0,500\n")
+    (row,) = [r for r in sweep.dry_run([first, second], cartpole_results, "smoke")
+              if r["algo"] == "gail"]  # fmt: skip
+    assert (row["env_steps_left"], row["core_h_left"]) == (500, 1.0)
+    out = CliRunner().invoke(app, ["run-all", "--tasks", "cartpole", "--algos", "gail",
+                                   "--preset", "smoke", "--seeds", "1", "--dry-run",
+                                   "--results", str(cartpole_results)])  # fmt: skip
+    assert out.exit_code == 0, out.output
+    # the smoke expert (untrained here, no timing.csv) has no estimate: the total says so
+    assert "pace measured here: 1.0+ (1 job with nothing measured to go by)" in out.output
+    # as printed: "+" where some jobs had nothing measured, "?" where none had, "-" when done
+    assert [_core_hours(*a) for a in [(1.04, 0), (1.0, 3), (0.0, 2), (0.0, 0)]] == [
+        "1.0", "1.0+", "?", "-"]  # fmt: skip
 
 
 @pytest.mark.slow
