@@ -3,7 +3,7 @@
 Reads files only (``config.json``, ``eval.json``, ``progress.csv``, ``table1.json``) and never
 imports torch, so it runs in seconds anywhere.  A Table 3 cell is, as in the camera-ready
 appendix, the mean over runs of each run's mean return, +/- the population std across runs of
-those per-run means; a cell of one run (the paper's MuJoCo protocol), that run's std over its
+those per-run means; a cell of one run (no spread across runs yet), that run's std over its
 evaluation rollouts, marked so.  Cells run with fewer runs or a smaller budget than the paper are
 flagged; cells not run say so, and are never shown as zero.
 """

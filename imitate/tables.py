@@ -1,8 +1,8 @@
 """Tables 1-3 from the run files (no torch), and the Markdown / CSV / LaTeX writers.
 
 A Table 3 cell is, as in the camera-ready appendix, the mean over runs of each run's mean
-return, +/- the population std across runs of those per-run means (one run: its std over its
-evaluation rollouts, as the paper's one-policy MuJoCo cells).  Cells run with fewer runs or a
+return, +/- the population std across runs of those per-run means (a cell of one run: that
+run's std over its evaluation rollouts, marked so).  Cells run with fewer runs or a
 smaller budget than the paper are flagged; cells not run say so, never zero.
 """
 
@@ -246,9 +246,10 @@ def _table3_cell(runs: pd.DataFrame, task: str, k: int, algo: str, lam: float,
     ):
         flags.append("smaller budget")  # fmt: skip
     inside = bool(abs(means.mean() - paper_mean) <= band) if len(means) and band == band else None
-    # The ± is the population std across runs of the per-run means (SPEC.md section 7). A cell of
-    # one run has no such spread; it gets that run's std over its evaluation rollouts, which is
-    # what the paper's one-policy MuJoCo cells report ("computed over 50 trajectories", App. B).
+    # The ± is the population std across runs of the per-run means (SPEC.md section 7; the
+    # camera-ready's 7 or 5 runs a cell). A cell of one run has no such spread, and "± 0.00" would
+    # read as a perfectly repeatable cell; it shows that run's std over its evaluation rollouts
+    # instead, marked "± over N rollouts" (not the same quantity as the paper's ±).
     if len(means) == 1:
         n = int(sel.episodes.iloc[0])
         std, std_over = float(sel.return_std.iloc[0]), f"{n} rollout{'s' * (n != 1)}"
