@@ -35,6 +35,7 @@ from imitate.tables import (
     table2,
     table3,
     table3_wide,
+    with_scaled,
     write_table,
 )
 from imitate.tasks import TASKS
@@ -93,7 +94,8 @@ def write_report(results: Path, out: Path | None = None, root: str = "runs") -> 
     everything = got.runs
     runs = everything[everything.stale == ""].reset_index(drop=True)
     stale = everything[everything.stale != ""]
-    t1, t2, t3 = table1(results), table2(runs), table3(runs)
+    t1, t2 = table1(results), table2(runs)
+    t3 = with_scaled(table3(runs), t1)
     md1 = write_table(out, "table1", t1.drop(columns=["random_mean", "expert_mean"]))
     md2 = write_table(out, "table2", t2)
     atomic_write_bytes(out / "table3.csv", t3.to_csv(index=False).encode())

@@ -135,6 +135,12 @@ def test_write_report_tables_figures_readme(tmp_path):
     header = (out / "table3.csv").read_text().splitlines()[0].split(",")
     assert {"task", "trajectories", "algo", "causal_entropy", "runs", "mean", "std",
             "paper_mean", "paper_std"} <= set(header)  # fmt: skip
+    # Table 3's scaled columns, on the paper's Table 1 span (issue 14's decision rule)
+    t3 = pd.read_csv(out / "table3.csv").set_index(["task", "algo", "trajectories"])
+    hop = t3.loc[("hopper", "gail", 4)]
+    assert hop["scaled"] == pytest.approx((3000.0 - 14.47) / (3571.38 - 14.47))
+    assert hop["paper_scaled"] == pytest.approx((3604.94 - 14.47) / (3571.38 - 14.47))
+    assert np.isnan(t3.loc[("hopper", "gail", 25)]["scaled"])  # not run
     # Hopper's paper figures: random 14.47, expert 3571.38 (Table 1); our random = the paper's
     budget = pd.read_csv(out / "budget.csv").iloc[0]
     span = 3571.38 - 14.47
