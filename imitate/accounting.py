@@ -98,3 +98,39 @@ def _expert_cost(d: Path) -> tuple[float, float] | None:
         return float(t.sample_s.sum() + t.update_s.sum()), float(p.env_steps.iloc[-1])
     except (OSError, ValueError, KeyError, AttributeError, IndexError, json.JSONDecodeError):
         return None
+
+
+def in_flight_table(results: Path, root: str = "runs") -> pd.DataFrame:
+    """Every imitation run and expert stopped with a checkpoint and no ``eval.json`` yet.
+
+    What ``run-all`` resumes next (``imitate in-flight`` lists the same runs' checkpoints): the
+    iterations done of the budget, the last score (a run's last budget-curve evaluation; an
+    expert's last training-batch return), and the revisions that trained it (``trained_by``).
+    """
+    rows: list[dict[str, Any]] = []
+    runs = sorted((results / root).glob("*/*/*/*/checkpoint.pt"))
+    experts = sorted((results / "experts").glob("*/checkpoint.pt"))
+    for ckpt in [*experts, *runs]:
+        d = ckpt.parent
+        if (d / "eval.json").exists():
+            continue
+        try:
+            cfg = json.loads((d / "config.json").read_text())
+            prog = pd.read_csv(d / "progress.csv")
+        except (OSError, ValueError, pd.errors.EmptyDataError):
+            continue  # a checkpoint without its records is not resumable by run-all either
+        expert = ckpt in experts
+        col = "return_mean" if expert else "budget_eval_mean"
+        last = prog[col].dropna() if col in prog else pd.Series(dtype=float)
+        what = "expert" if expert else (
+            f"{display(cfg.get('algo', d.parts[-3]))} k={cfg.get('trajectories')} "
+            f"seed {cfg.get('seed')}")  # fmt: skip
+        rows.append({
+            "task": cfg.get("task", d.parts[-4] if not expert else d.name), "run": what,
+            "iterations done": f"{len(prog)} of {cfg.get('trpo', {}).get('iterations', '?')}",
+            "last score": round(float(last.iloc[-1]), 2) if len(last) else "",
+            "trained by": ", ".join(
+                f"{t['git_revision'][:7]} (from {t['from_iteration']})"
+                for t in cfg.get("trained_by") or [] if "git_revision" in t),
+        })  # fmt: skip
+    return pd.DataFrame(rows)

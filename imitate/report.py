@@ -17,7 +17,7 @@ import numpy as np
 import pandas as pd
 
 from imitate import aggregate
-from imitate.accounting import cost_table, sweeps_table
+from imitate.accounting import cost_table, in_flight_table, sweeps_table
 from imitate.curves import budget_curves, budget_table
 from imitate.figures import budget_figure_files, figures, save_figure
 from imitate.paper import budget_bounds, paper_cells, paper_results
@@ -118,6 +118,13 @@ def write_report(results: Path, out: Path | None = None, root: str = "runs") -> 
     figs += agg_figs
     cost = cost_table(results, runs)
     md_cost = write_table(out, "cost", cost)
+    in_flight = in_flight_table(results, root)
+    md_in_flight = "Nothing in flight."
+    if len(in_flight):
+        md_in_flight = write_table(out, "in_flight", in_flight)
+    else:  # a table from an earlier report would say something is still in flight
+        for ext in ("md", "csv", "tex"):
+            (out / f"in_flight.{ext}").unlink(missing_ok=True)
     sweeps, sweep_s = sweeps_table(results, root)
     md_sweeps = write_table(out, "sweeps", sweeps) if len(sweeps) else "No sweep recorded."
     core_h = runs.wall_s.sum() / 3600
@@ -187,6 +194,14 @@ def write_report(results: Path, out: Path | None = None, root: str = "runs") -> 
         "(`aggregate.md`, `aggregate.png`).",
         "",
         md_aggregate,
+        "",
+        "## In flight: runs and experts stopped with a checkpoint",
+        "",
+        "Not in any table yet. `imitate run-all` resumes them where they stopped (bit-identical "
+        "to an uninterrupted run); 'last score' is a run's last budget-curve evaluation (10 "
+        "deterministic episodes) or an expert's last training-batch return.",
+        "",
+        md_in_flight,
         "",
         "## Compute: measured time per run, and the paper blocks at that rate",
         "",

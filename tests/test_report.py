@@ -125,9 +125,24 @@ def test_write_report_tables_figures_readme(tmp_path):
                 {"expert": {"mean": expert, "std": 0.0}, "random": {"mean": rand, "std": 8.0}}
             )
         )
+    # A Hopper GAIL run in flight: a checkpoint, 3 of its 10 iterations, no eval.json yet
+    flight = _run(tmp_path, "hopper", "gail", 25, 0, [0.0], iterations=10, batch=50000)
+    (flight / "eval.json").unlink()
+    (flight / "checkpoint.pt").write_bytes(b"ckpt")
+    (flight / "progress.csv").write_text(
+        "iter,return_mean,budget_eval_mean\n0,1.0,nan\n1,2.0,1234.5\n2,3.0,nan\n"
+    )
+    cfg = json.loads((flight / "config.json").read_text())
+    cfg["trained_by"] = [{"git_revision": "a" * 40, "from_iteration": 0},
+                         {"git_revision": "b" * 40, "from_iteration": 2}]  # fmt: skip
+    (flight / "config.json").write_text(json.dumps(cfg))
     info = report.write_report(tmp_path)
     out = tmp_path / "report"
     assert info["runs"] == 7 and not info["problems"]
+    (row,) = pd.read_csv(out / "in_flight.csv").to_dict("records")
+    assert row == {"task": "hopper", "run": "GAIL k=25 seed 0", "iterations done": "3 of 10",
+                   "last score": 1234.5,
+                   "trained by": "aaaaaaa (from 0), bbbbbbb (from 2)"}  # fmt: skip
     for name in ("table1", "table2", "table3_layout"):
         for ext in ("md", "csv", "tex"):
             assert (out / f"{name}.{ext}").stat().st_size > 0
@@ -152,6 +167,12 @@ def test_write_report_tables_figures_readme(tmp_path):
         assert (out / f"{fig}.png").stat().st_size > 1000 and (out / f"{fig}.pdf").exists()
     readme = (out / "README.md").read_text()
     assert "155.00 ± 5.00 (n=2) [2/7 runs]" in readme and "not run" in readme
+    assert "GAIL k=25 seed 0" in readme.split("## In flight")[1]
+    # once it has finished, a new report no longer lists it (nor keeps the old table)
+    (flight / "checkpoint.pt").unlink()
+    report.write_report(tmp_path)
+    assert not (out / "in_flight.csv").exists()
+    assert "Nothing in flight." in (out / "README.md").read_text()
     assert "imitate report" in readme
     reacher = (out / "table3_reacher.md").read_text()
     assert "-10.00 ± 0.00 (n=1; ± over 1 rollout) [1/7 runs]" in reacher and "-11.00" in reacher
