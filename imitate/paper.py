@@ -58,3 +58,20 @@ def budget_bounds(t1: pd.DataFrame) -> dict[str, tuple[float, float, float]]:
                      float(p[(r.task, "expert")]))
             for r in t1.itertuples()
             if TASKS[r.task].is_mujoco and not np.isnan(r.random_mean)}  # fmt: skip
+
+
+def with_scaled(t3: pd.DataFrame, t1: pd.DataFrame) -> pd.DataFrame:
+    """``t3`` with ``scaled`` and ``paper_scaled``: each mean on the paper's Table 1 scale.
+
+    ``scaled`` is issue 14's decision-rule score, (ours - our random) / (paper expert - paper
+    random), the budget curves' scale; ``paper_scaled`` is the paper's cell, (paper - paper
+    random) / the same span.  A task whose random policy we have not scored is scaled from the
+    paper's random.
+    """
+    paper = paper_results()
+    paper = paper[paper.source == "Table 1"].set_index(["task", "algo"])["mean"]
+    ours_random = t1.set_index("task")["random_mean"]
+    p_random = t3.task.map(lambda t: paper[(t, "random")])
+    span = t3.task.map(lambda t: paper[(t, "expert")]) - p_random
+    r = t3.task.map(ours_random).fillna(p_random)
+    return t3.assign(scaled=(t3["mean"] - r) / span, paper_scaled=(t3.paper_mean - p_random) / span)

@@ -20,7 +20,7 @@ from imitate import aggregate
 from imitate.accounting import cost_table, in_flight_table, sweeps_table
 from imitate.curves import budget_curves, budget_table
 from imitate.figures import budget_figure_files, figures, save_figure
-from imitate.paper import budget_bounds, paper_cells, paper_results
+from imitate.paper import budget_bounds, paper_cells, paper_results, with_scaled
 from imitate.runs import (
     atomic_write_bytes,
     git_revision,
@@ -35,7 +35,6 @@ from imitate.tables import (
     table2,
     table3,
     table3_wide,
-    with_scaled,
     write_table,
 )
 from imitate.tasks import TASKS

@@ -151,11 +151,11 @@ def test_write_report_tables_figures_readme(tmp_path):
     assert {"task", "trajectories", "algo", "causal_entropy", "runs", "mean", "std",
             "paper_mean", "paper_std"} <= set(header)  # fmt: skip
     # Table 3's scaled columns, on the paper's Table 1 span (issue 14's decision rule)
-    t3 = pd.read_csv(out / "table3.csv").set_index(["task", "algo", "trajectories"])
-    hop = t3.loc[("hopper", "gail", 4)]
-    assert hop["scaled"] == pytest.approx((3000.0 - 14.47) / (3571.38 - 14.47))
-    assert hop["paper_scaled"] == pytest.approx((3604.94 - 14.47) / (3571.38 - 14.47))
-    assert np.isnan(t3.loc[("hopper", "gail", 25)]["scaled"])  # not run
+    t3 = pd.read_csv(out / "table3.csv")
+    hopper = t3[(t3.task == "hopper") & (t3.algo == "gail")].set_index("trajectories")
+    assert hopper.loc[4, "scaled"] == pytest.approx((3000.0 - 14.47) / (3571.38 - 14.47))
+    assert hopper.loc[4, "paper_scaled"] == pytest.approx((3604.94 - 14.47) / (3571.38 - 14.47))
+    assert np.isnan(hopper.loc[25, "scaled"])  # not run
     # Hopper's paper figures: random 14.47, expert 3571.38 (Table 1); our random = the paper's
     budget = pd.read_csv(out / "budget.csv").iloc[0]
     span = 3571.38 - 14.47
