@@ -114,19 +114,25 @@ def in_flight_table(results: Path, root: str = "runs") -> pd.DataFrame:
         d = ckpt.parent
         if (d / "eval.json").exists():
             continue
+        # A run in flight is being written to: an unreadable file still lists the checkpoint.
         try:
             cfg = json.loads((d / "config.json").read_text())
+        except (OSError, ValueError):
+            cfg = {}
+        try:
             prog = pd.read_csv(d / "progress.csv")
         except (OSError, ValueError, pd.errors.EmptyDataError):
-            continue  # a checkpoint without its records is not resumable by run-all either
+            prog = pd.DataFrame()
         expert = ckpt in experts
         col = "return_mean" if expert else "budget_eval_mean"
         last = prog[col].dropna() if col in prog else pd.Series(dtype=float)
+        lam = cfg.get("causal_entropy") or 0.0
         what = "expert" if expert else (
-            f"{display(cfg.get('algo', d.parts[-3]))} k={cfg.get('trajectories')} "
-            f"seed {cfg.get('seed')}")  # fmt: skip
+            f"{display(cfg.get('algo', d.parts[-3]))}{f' λ={lam:g}' if lam else ''} "
+            f"k={cfg.get('trajectories', d.parts[-2].removeprefix('trajs-'))} "
+            f"seed {cfg.get('seed', d.name.removeprefix('seed-'))}")  # fmt: skip
         rows.append({
-            "task": cfg.get("task", d.parts[-4] if not expert else d.name), "run": what,
+            "task": cfg.get("task", d.name if expert else d.parts[-4]), "run": what,
             "iterations done": f"{len(prog)} of {cfg.get('trpo', {}).get('iterations', '?')}",
             "last score": round(float(last.iloc[-1]), 2) if len(last) else "",
             "trained by": ", ".join(

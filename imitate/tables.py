@@ -50,10 +50,10 @@ def collect(results: Path, root: str = "runs") -> Collected:
     rows, problems = [], []
     for cfg_path in sorted((results / root).glob("*/*/*/*/config.json")):
         run = cfg_path.parent
+        if not (run / "eval.json").exists():
+            continue  # in progress (its config.json may be mid-rewrite: not read)
         try:
             cfg = json.loads(cfg_path.read_text())
-            if not (run / "eval.json").exists():
-                continue  # in progress
             ev = json.loads((run / "eval.json").read_text())
             returns = ev["returns"]
             if not isinstance(returns, list) or not returns:

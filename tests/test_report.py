@@ -136,13 +136,21 @@ def test_write_report_tables_figures_readme(tmp_path):
     cfg["trained_by"] = [{"git_revision": "a" * 40, "from_iteration": 0},
                          {"git_revision": "b" * 40, "from_iteration": 2}]  # fmt: skip
     (flight / "config.json").write_text(json.dumps(cfg))
+    # and a Reacher one (λ = 1e-2) caught while its config.json is being rewritten
+    torn = _run(tmp_path, "reacher", "gail", 11, 3, [0.0], lam=0.01)
+    (torn / "eval.json").unlink()
+    (torn / "checkpoint.pt").write_bytes(b"ckpt")
+    (torn / "config.json").write_text('{"task": "rea')
     info = report.write_report(tmp_path)
     out = tmp_path / "report"
     assert info["runs"] == 7 and not info["problems"]
-    (row,) = pd.read_csv(out / "in_flight.csv").to_dict("records")
-    assert row == {"task": "hopper", "run": "GAIL k=25 seed 0", "iterations done": "3 of 10",
-                   "last score": 1234.5,
-                   "trained by": "aaaaaaa (from 0), bbbbbbb (from 2)"}  # fmt: skip
+    rows = pd.read_csv(out / "in_flight.csv", dtype=str, keep_default_na=False).to_dict("records")
+    assert rows == [
+        {"task": "hopper", "run": "GAIL k=25 seed 0", "iterations done": "3 of 10",
+         "last score": "1234.5", "trained by": "aaaaaaa (from 0), bbbbbbb (from 2)"},
+        {"task": "reacher", "run": "gail-ent0.01 k=11 seed 3", "iterations done": "0 of ?",
+         "last score": "", "trained by": ""},
+    ]  # fmt: skip
     for name in ("table1", "table2", "table3_layout"):
         for ext in ("md", "csv", "tex"):
             assert (out / f"{name}.{ext}").stat().st_size > 0
@@ -170,6 +178,7 @@ def test_write_report_tables_figures_readme(tmp_path):
     assert "GAIL k=25 seed 0" in readme.split("## In flight")[1]
     # once it has finished, a new report no longer lists it (nor keeps the old table)
     (flight / "checkpoint.pt").unlink()
+    (torn / "checkpoint.pt").unlink()
     report.write_report(tmp_path)
     assert not (out / "in_flight.csv").exists()
     assert "Nothing in flight." in (out / "README.md").read_text()
