@@ -284,16 +284,17 @@ TASKS: dict[str, Task] = {
                 # The paper's snapshot is iter 1940 (its training args are UNCONFIRMED); 1941
                 # iterations would take about 14.5 core-hours here. 401 (20M steps, issue 8)
                 # left the curve climbing (5,085 at iteration 320, 5,433 at 380), so issue 15
-                # raises it to 801 (40M), and to 1201 if it still gains 3% per 100 iterations.
-                "expert_iters": 801,
+                # raised it to 801 (40M), and to 1201 if it still gained 3% per 100 iterations:
+                # at 801 it gained 5.0% (batch return 6,634 -> 6,965, tables.expert_gain).
+                "expert_iters": 1201,
             },
             notes=(
                 _V5,
                 "Humanoid-v5 observation is 348-d (v1: 376-d)",
                 "expert settings UNCONFIRMED in the paper's code (blob missing); we use the "
-                "Ant recipe with 801 iterations (40M steps, raised from 401 whose curve was "
-                "still climbing; the paper's snapshot is iteration 1940, about 14.5 core-hours "
-                "on our 2-core machine)",
+                "Ant recipe with 1201 iterations (60M steps; raised from 401, then from 801, "
+                "whose curves were still climbing; the paper's snapshot is iteration 1940, about "
+                "14.5 core-hours on our 2-core machine)",
             ),
         ),
     ]
