@@ -176,7 +176,6 @@ def run_all_cmd(
         raise ImitateError(f"{counts['failed']} jobs failed (see failed.json); rerun to retry")
 
 
-@clean_errors
 def _core_hours(hours: float, unestimated: int) -> str:
     """Estimated core-hours as printed: "+" where some jobs had no estimate, "-" for none left."""
     if unestimated and not hours:
@@ -184,6 +183,7 @@ def _core_hours(hours: float, unestimated: int) -> str:
     return f"{hours:.1f}" + ("+" if unestimated else "") if hours or unestimated else "-"
 
 
+@clean_errors
 def in_flight_cmd(results: ResultsOpt = Path("results")) -> None:
     """Print the checkpoint of every unfinished imitation run, one path a line.
 

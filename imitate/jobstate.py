@@ -161,8 +161,8 @@ def dry_run(jobs: list[Job], results: Path, preset: str) -> list[dict[str, Any]]
 
     ``env_steps_left`` counts only what a run in flight has still to do (it resumes from its
     checkpoint); ``core_h_left`` is the estimated core-hours at this results directory's
-    measured pace (``estimate_seconds``), over the ``estimated`` jobs that have a measurement
-    (``unestimated``: those without one).  Then a row for each task's expert, if ``preset``'s
+    measured pace (``estimate_seconds``) of the jobs that have a measurement (``unestimated``
+    counts those without one).  Then a row for each task's expert, if ``preset``'s
     is not done.
     """
     rows: dict[tuple[str, str], dict[str, Any]] = {}
