@@ -92,6 +92,23 @@ def positive(name: str, value: int | None) -> None:
         raise ImitateError(f"{name} must be positive, got {value}")
 
 
+def parse_sizes(text: str) -> list[int]:
+    """``--sizes 4,25``: positive dataset sizes (trajectories), comma-separated."""
+    out = []
+    for part in (x.strip() for x in text.split(",")):
+        if not part:
+            continue
+        try:
+            k = int(part)
+        except ValueError:
+            raise ImitateError(f"--sizes: {part!r} is not a number of trajectories") from None
+        positive("--sizes", k)
+        out.append(k)
+    if not out:
+        raise ImitateError("--sizes names no dataset size")
+    return out
+
+
 def task_with_budget(task: str, iterations: int | None, batch_size: int | None) -> Task:
     """``train-expert`` and ``run``: the task, and ``--iterations`` / ``--batch-size`` checked."""
     t = get_task(task)

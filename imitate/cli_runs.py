@@ -17,6 +17,7 @@ from imitate.cli_common import (
     TaskArg,
     TensorBoardOpt,
     clean_errors,
+    parse_sizes,
     parse_until,
     positive,
     task_with_budget,
@@ -70,6 +71,10 @@ def run_all_cmd(
         str, typer.Option(help="paper, quick (paper budget, 1 run at the end sizes) or smoke.")
     ] = "quick",
     seeds: Annotated[int | None, typer.Option(help="Runs per cell (default: preset's).")] = None,
+    sizes: Annotated[
+        str | None,
+        typer.Option(help="Only these dataset sizes, comma-separated (default: the preset's)."),
+    ] = None,
     jobs: Annotated[int | None, typer.Option(help="Parallel workers (default: cores).")] = None,
     executor: Annotated[str, typer.Option(help="local or ray.")] = "local",
     ray_address: Annotated[
@@ -109,7 +114,8 @@ def run_all_cmd(
 
     task_list = sweep.resolve_tasks(tasks)
     algo_list = [a.strip() for a in algos.split(",") if a.strip()]
-    jobs_grid = sweep.grid(task_list, algo_list, preset, seeds, backend)  # validates it first
+    size_list = parse_sizes(sizes) if sizes is not None else None
+    jobs_grid = sweep.grid(task_list, algo_list, preset, seeds, backend, size_list)  # validates
     positive("--jobs", jobs)
     if executor not in ("local", "ray"):
         raise ImitateError(f"unknown executor {executor!r}; choose local or ray")
@@ -143,7 +149,7 @@ def run_all_cmd(
     counts = sweep.sweep(task_list, algo_list, preset, results, ex, seeds, force, typer.echo,
                          backend, {"jobs": run_jobs, "executor": executor, "until": until,
                                    "fill": fill},
-                         stop_at, tensorboard, interleave, fill)  # fmt: skip
+                         stop_at, tensorboard, interleave, fill, size_list)  # fmt: skip
     from imitate.report import paper_cells, write_report
 
     paper = {(p.task, p.trajectories, p.algo, float(p.causal_entropy)): p

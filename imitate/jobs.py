@@ -151,15 +151,27 @@ def grid(
     preset: str,
     seeds: int | None = None,
     backend: str = "gymnasium",
+    sizes: list[int] | None = None,
 ) -> list[Job]:
     """The runs of ``preset`` for ``tasks`` and ``algos`` (experts not included).
 
     ``paper``: Table 2 budgets, the appendix's dataset sizes and runs per configuration
     (7 / 5 / 1), and for Reacher BC plus GAIL at lambda 0, 1e-3, 1e-2.  ``quick``: the paper's
     budget, one run of the smallest and largest dataset sizes.  ``smoke``: 2 iterations of 500
-    pairs, 1 seed, the smallest and largest dataset sizes, for tests.
+    pairs, 1 seed, the smallest and largest dataset sizes, for tests.  ``sizes`` keeps only those
+    dataset sizes (``run-all --sizes``; issue 14's item 2 asks for k=4 and 25 only); each must be
+    one of the preset's sizes for at least one of ``tasks``.
     """
     p = get_preset(preset)
+    if sizes is not None:
+        known = {k for name in tasks for k in p.sizes(TASKS[name])}
+        for k in sizes:
+            if k not in known:
+                per_task = "; ".join(
+                    f"{n}: {', '.join(map(str, p.sizes(TASKS[n])))}" for n in tasks
+                )
+                raise ImitateError(f"--sizes {k}: no selected task has that dataset size in "
+                                   f"preset {preset} ({per_task})")  # fmt: skip
     specs = {}
     for a in algos:
         try:
@@ -176,6 +188,8 @@ def grid(
             ref = specs[algo].ref if not specs[algo].in_paper else ""
             iters, batch = p.budget(algo)
             for k in p.sizes(t):
+                if sizes is not None and k not in sizes:
+                    continue
                 for s in range(seeds or p.n_seeds(t)):
                     jobs.append(Job("run", name, algo, k, s, lam, iters, batch, p.root, backend,
                                     algo_ref=ref))  # fmt: skip

@@ -114,6 +114,7 @@ def sweep(
     tensorboard: Path | None = None,
     interleaved: bool = False,
     fill: bool = False,
+    sizes: list[int] | None = None,
 ) -> dict[str, int]:
     """Run the whole pipeline for the grid; returns counts of done / failed / locked jobs.
 
@@ -123,9 +124,9 @@ def sweep(
     (``deferred``), and TRPO runs and experts still going at it stop with their checkpoints
     (``stopped``), for the next invocation to resume; with ``fill`` jobs are started until
     ``until`` whether or not they can finish (every core busy to the end).  ``interleaved`` runs
-    the grid in the order of ``interleave``.
+    the grid in the order of ``interleave``; ``sizes`` keeps only those dataset sizes (``grid``).
     """
-    runs = grid(tasks, algos, preset, seeds, backend)
+    runs = grid(tasks, algos, preset, seeds, backend, sizes)
     if interleaved:
         runs = interleave(runs)
     if tensorboard is not None:  # scalars of every job also go to TensorBoard (local executor)
@@ -136,7 +137,8 @@ def sweep(
     root = get_preset(preset).root
     record = SweepRecord(results / root, {
         "tasks": tasks, "algos": algos, "preset": preset, "seeds": seeds, "force": force,
-        "backend": backend, **(invocation or {})})  # fmt: skip
+        "backend": backend, **({"sizes": sizes} if sizes is not None else {}),
+        **(invocation or {})})  # fmt: skip
 
     def done(res: dict[str, Any]) -> None:
         job, st = res["job"], res["status"]

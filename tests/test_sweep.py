@@ -333,3 +333,34 @@ def test_interleave_puts_every_tasks_end_sizes_first():
     assert sorted(jobs, key=lambda j: j.label) == sorted(
         sweep.grid(tasks, ["gail"], "paper", seeds=1), key=lambda j: j.label
     )  # the same jobs
+
+
+def test_sizes_keeps_only_those_dataset_sizes_in_grid_order():
+    tasks = ["halfcheetah", "hopper", "humanoid"]
+    full = sweep.grid(tasks, ["gail", "fem"], "paper", seeds=1)
+    some = sweep.grid(tasks, ["gail", "fem"], "paper", seeds=1, sizes=[25, 4])
+    assert some == [j for j in full if j.trajectories in (4, 25)]  # the same jobs, same order
+    assert {(j.task, j.trajectories) for j in some} == {
+        (t, k) for t in ("halfcheetah", "hopper") for k in (4, 25)}  # fmt: skip
+    # issue 14's item 3: seeds 1-4 at the end sizes only
+    assert len(sweep.grid(["hopper"], ["gail"], "paper", sizes=[4, 25])) == 2 * 5
+    with pytest.raises(ImitateError, match=r"--sizes 7: .*hopper: 4, 11, 18, 25"):
+        sweep.grid(["hopper"], ["gail"], "paper", sizes=[4, 7])
+    # quick runs the end sizes only, so 11 is not one of its sizes
+    with pytest.raises(ImitateError, match="--sizes 11: .*in preset quick"):
+        sweep.grid(["hopper"], ["gail"], "quick", sizes=[11])
+
+
+def test_run_all_sizes_on_the_command_line(tmp_path, cartpole_results):
+    out = CliRunner().invoke(app, ["run-all", "--tasks", "cartpole", "--algos", "gail",
+                                   "--preset", "paper", "--sizes", "1,10", "--dry-run",
+                                   "--results", str(cartpole_results)])  # fmt: skip
+    assert out.exit_code == 0, out.output
+    (row,) = [r for r in map(str.split, out.output.splitlines()) if r[:2] == ["cartpole", "gail"]]
+    assert sum(map(int, row[2:6])) == 14  # done + stale + pending + failed: 2 sizes x 7 runs
+    for bad, says in [("4,x", "'x' is not a number"), ("0", "--sizes must be positive"),
+                      (",", "names no dataset size"),
+                      ("5", "--sizes 5: no selected task")]:  # fmt: skip
+        res = CliRunner().invoke(app, ["run-all", "--tasks", "cartpole", "--sizes", bad,
+                                       "--dry-run", "--results", str(tmp_path)])  # fmt: skip
+        assert res.exit_code == 1 and says in res.output and "Traceback" not in res.output
