@@ -9,6 +9,7 @@ from typing import Any
 import pandas as pd
 
 from imitate.algorithms import display
+from imitate.runs import unfinished_checkpoints
 from imitate.tasks import ALGOS, TASKS, table3_variants
 
 
@@ -108,12 +109,10 @@ def in_flight_table(results: Path, root: str = "runs") -> pd.DataFrame:
     expert's last training-batch return), and the revisions that trained it (``trained_by``).
     """
     rows: list[dict[str, Any]] = []
-    runs = sorted((results / root).glob("*/*/*/*/checkpoint.pt"))
-    experts = sorted((results / "experts").glob("*/checkpoint.pt"))
-    for ckpt in [*experts, *runs]:
+    experts = [c for c in sorted((results / "experts").glob("*/checkpoint.pt"))
+               if not (c.parent / "eval.json").exists()]  # fmt: skip
+    for ckpt in [*experts, *unfinished_checkpoints(results, root)]:
         d = ckpt.parent
-        if (d / "eval.json").exists():
-            continue
         # A run in flight is being written to: an unreadable file still lists the checkpoint.
         try:
             cfg = json.loads((d / "config.json").read_text())

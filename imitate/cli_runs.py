@@ -197,9 +197,10 @@ def in_flight_cmd(results: ResultsOpt = Path("results")) -> None:
     ``git add -f $(imitate in-flight)`` commits those of runs in flight, so that the next
     session's ``run-all`` resumes them bit-identically.
     """
-    for ckpt in sorted(results.glob("runs*/*/*/*/*/checkpoint.pt")):
-        if not (ckpt.parent / "eval.json").exists():
-            typer.echo(str(ckpt))
+    from imitate.runs import unfinished_checkpoints
+
+    for ckpt in unfinished_checkpoints(results):
+        typer.echo(str(ckpt))
 
 
 @clean_errors

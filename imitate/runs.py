@@ -246,6 +246,15 @@ def expert_dir(results: Path, task: str) -> Path:
     return results / "experts" / task
 
 
+def unfinished_checkpoints(results: Path, root: str = "runs*") -> list[Path]:
+    """Checkpoints of the imitation runs under ``results/ROOT`` (a glob) with no ``eval.json``.
+
+    The runs a sweep resumes next; ``results/ROOT/TASK/ALGO/trajs-K/seed-S/checkpoint.pt``.
+    """
+    return [c for c in sorted(results.glob(f"{root}/*/*/*/*/checkpoint.pt"))
+            if not (c.parent / "eval.json").exists()]  # fmt: skip
+
+
 PROVENANCE_KEYS = ("git_revision", "versions", "trained_by")
 INFORMATIONAL_KEYS = ("task_spec", "budget_eval")
 """Config entries that change no number: left out when deciding whether a run is done."""
