@@ -26,7 +26,7 @@ from imitate.cli_common import (
     positive,
     task_with_budget,
 )
-from imitate.cli_runs import in_flight_cmd, report_cmd, run_all_cmd, run_cmd
+from imitate.cli_runs import diagnose_cmd, in_flight_cmd, report_cmd, run_all_cmd, run_cmd
 from imitate.runs import ImitateError
 from imitate.tasks import TASKS, get_task
 
@@ -234,3 +234,4 @@ app.command("run")(run_cmd)
 app.command("run-all")(run_all_cmd)
 app.command("in-flight")(in_flight_cmd)
 app.command("report")(report_cmd)
+app.command("diagnose")(diagnose_cmd)

@@ -204,6 +204,27 @@ def in_flight_cmd(results: ResultsOpt = Path("results")) -> None:
 
 
 @clean_errors
+def diagnose_cmd(
+    algo: Annotated[str, typer.Argument(help="bc, fem, gtal, gail or a plug-in's name.")],
+    task: TaskArg,
+    trajectories: Annotated[int, typer.Option(help="Dataset size k (expert trajectories).")],
+    causal_entropy: Annotated[float, typer.Option(help="Causal-entropy weight lambda.")] = 0.0,
+    results: ResultsOpt = Path("results"),
+) -> None:
+    """What one Table 3 cell's runs did, beside the paper: for a cell outside the band."""
+    from imitate.algorithms import UnknownAlgorithm, resolve
+    from imitate.diagnose import diagnose
+    from imitate.tasks import get_task
+
+    positive("--trajectories", trajectories)
+    try:
+        name = resolve(algo).name
+    except UnknownAlgorithm as e:
+        raise ImitateError(str(e)) from None
+    typer.echo(diagnose(results, get_task(task), name, trajectories, causal_entropy))
+
+
+@clean_errors
 def report_cmd(
     results: ResultsOpt = Path("results"),
     out: Annotated[

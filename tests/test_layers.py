@@ -47,7 +47,18 @@ ALLOWED = {
     "aggregate": set(),
     "paper": {"tasks"},
     "tables": {"algorithms", "paper", "runs", "tasks"},
-    "accounting": {"algorithms", "tasks"},
+    "accounting": {"algorithms", "runs", "tasks"},
+    "diagnose": {
+        "algorithms",
+        "bc",
+        "config",
+        "imitation",
+        "paper",
+        "runs",
+        "samplers",
+        "tables",
+        "tasks",
+    },  # fmt: skip
     "figures": {"algorithms", "curves", "paper", "tasks"},
     "report": {
         "accounting",

@@ -1,0 +1,214 @@
+"""``imitate diagnose``: what one Table 3 cell's runs did, for a cell outside the paper's band.
+
+A cell outside the band gets a diagnosis, never a tuned hyperparameter (issues 13 and 14).  The
+items issue 14's decision rule names: the cell beside the paper's (band, scaled), the true returns
+of the first k dataset trajectories the algorithm saw, and per run its evaluation rollouts (how
+many end early), budget curve, training-batch return and its gain over the last 100 iterations,
+policy entropy, discriminator accuracies (GAIL) and how its configuration differs from the one
+the registry gives today (SPEC.md).  Reads ``results`` only.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from imitate.algorithms import display
+from imitate.imitation import run_dir
+from imitate.runs import ImitateError, dataset_digest, recorded_staleness
+from imitate.tables import expert_gain
+from imitate.tasks import ALGO_VERSIONS, Task
+
+DISC_FROM = 25
+"""Discriminator accuracies are summarised from this iteration on (the first ones are noise)."""
+
+
+def _first_k(results: Path, task: str, k: int) -> str:
+    """The first k dataset trajectories' true returns and lengths, as a line."""
+    path = results / "data" / task / "demos.npz"
+    try:
+        with np.load(path) as z:
+            lengths, rewards = np.asarray(z["lengths"]), np.asarray(z["rewards"])
+    except (OSError, ValueError, KeyError) as e:
+        return f"- dataset: cannot read {path} ({type(e).__name__})"
+    starts = np.concatenate([[0], np.cumsum(lengths)[:-1]]).astype(int)
+    rets, lens = np.add.reduceat(rewards, starts)[:k], lengths[:k]
+    full = int((lens == lens.max()).sum()) if len(lens) else 0
+    return (f"- dataset: the first {len(rets)} trajectories return "
+            f"{', '.join(f'{r:.1f}' for r in rets)} (mean {rets.mean():.2f}); "
+            f"{full} of {len(lens)} run {lens.max()} steps, the shortest {lens.min()}")  # fmt: skip
+
+
+def _rollouts(ev: dict[str, Any], horizon: int) -> str:
+    """The evaluation rollouts: how many reach the horizon, and the spread of the others."""
+    rets, lens = np.asarray(ev["returns"]), np.asarray(ev.get("lengths", []))
+    line = f"eval {ev['mean']:.2f} +/- {ev['std']:.2f} over {len(rets)} rollouts"
+    if len(lens) != len(rets):
+        return line
+    full = lens >= horizon
+    if full.all():
+        return line + f"; all reach {horizon} steps (returns {rets.min():.1f} to {rets.max():.1f})"
+    line += f"; {int(full.sum())} reach {horizon} steps"
+    if full.any():
+        r = rets[full]
+        line += f" (returns {r.min():.1f} to {r.max():.1f}, mean {r.mean():.1f})"
+    r, n = rets[~full], lens[~full]
+    return line + (f", {int((~full).sum())} end early (lengths {n.min()}-{n.max()}, returns "
+                   f"{r.min():.1f} to {r.max():.1f})")  # fmt: skip
+
+
+def _curves(p: pd.DataFrame, gain: float | None) -> list[str]:
+    """Budget curve, batch return, entropy and discriminator lines of one ``progress.csv``.
+
+    ``gain``: the batch return's rise over the last 100 iterations (Table 1's ``expert_gain``).
+    """
+    out = []
+    if "budget_eval_mean" in p:
+        b = p.dropna(subset=["budget_eval_mean"])
+        if len(b):
+            pick = b.iloc[sorted({int(f * (len(b) - 1)) for f in (0, 0.2, 0.5, 0.8, 1)})]
+            points = [f"it{int(r.iter)}={r.budget_eval_mean:.1f}" for r in pick.itertuples()]
+            out.append("budget curve (10 deterministic episodes): " + ", ".join(points))
+    if "return_mean" in p and len(p):
+        marks = sorted({int(f * (len(p) - 1)) for f in (0.1, 0.25, 0.5, 0.75, 1.0)})
+        line = "batch return: " + ", ".join(f"it{i}={p.return_mean.iloc[i]:.1f}" for i in marks)
+        if gain is not None:
+            line += f"; last 100 iterations {100 * gain:+.1f}%"
+        out.append(line)
+    if "entropy" in p and len(p):
+        out.append(f"policy entropy: {p.entropy.iloc[0]:.2f} -> {p.entropy.iloc[-1]:.2f}")
+    if "disc_acc_expert" in p:
+        d = p[p.iter >= DISC_FROM] if "iter" in p else p
+        if len(d):
+            out.append(f"discriminator accuracy from iteration {DISC_FROM}: expert "
+                       f"{d.disc_acc_expert.min():.2f}-{d.disc_acc_expert.max():.2f}, policy "
+                       f"{d.disc_acc_policy.min():.2f}-{d.disc_acc_policy.max():.2f}")  # fmt: skip
+    return out
+
+
+def registry_config(task: Task, algo: str, lam: float) -> dict[str, Any]:
+    """The settings a run of ``algo`` on ``task`` gets today (registry and SPEC.md defaults)."""
+    from imitate.bc import BCConfig
+    from imitate.config import GAILConfig, to_dict
+    from imitate.imitation import imitation_config
+    from imitate.samplers import sampler_config
+
+    cfg: dict[str, Any] = {"env_id": task.env_id, "sampler": to_dict(sampler_config(task))}
+    if algo == "bc":
+        cfg["bc"] = to_dict(BCConfig(steps=task.bc_steps, eval_every=task.bc_eval_every))
+    else:
+        cfg["trpo"] = to_dict(imitation_config(task, causal_entropy=lam))
+    if algo == "gail":
+        cfg["gail"] = to_dict(GAILConfig())
+    return json.loads(json.dumps(cfg))  # as a config.json holds it (tuples as lists)
+
+
+def config_differences(recorded: dict[str, Any], today: dict[str, Any]) -> list[str]:
+    """``section.key: recorded (registry today)`` for every setting that differs.
+
+    ``recorded`` is a run's ``config.json``, read as ``runs.comparable`` reads it (fields added by
+    later revisions take the defaults those older runs ran with).
+    """
+    from imitate.runs import comparable
+
+    recorded, out = comparable(recorded), []
+    for section, want in today.items():
+        got = recorded.get(section)
+        if not isinstance(want, dict):
+            if got != want:
+                out.append(f"{section}: {got} (registry {want})")
+            continue
+        got = got if isinstance(got, dict) else {}
+        for key in sorted(set(want) | set(got)):
+            if got.get(key) != want.get(key):
+                out.append(f"{section}.{key}: {got.get(key)} (registry {want.get(key)})")
+    return out
+
+
+def _cell(results: Path, task: str, algo: str, k: int, lam: float, means: list[float],
+          stds: list[float]) -> str:  # fmt: skip
+    """Our cell beside the paper's: band, in band, scaled."""
+    from imitate.paper import paper_cells, with_scaled
+    from imitate.tables import table1
+
+    ours = float(np.mean(means))
+    spread = (f"{np.std(means):.2f} over {len(means)} runs" if len(means) > 1
+              else f"{stds[0]:.2f} over its rollouts (1 run)")  # fmt: skip
+    line = f"- ours: {ours:.2f} +/- {spread}"
+    p = paper_cells()
+    p = p[(p.task == task) & (p.algo == algo) & (p.trajectories == k)
+          & (p.causal_entropy.astype(float) == lam)]  # fmt: skip
+    if not len(p):
+        return line + "; the paper has no such cell"
+    row = p.iloc[0]
+    cell = pd.DataFrame({"task": [task], "mean": [ours], "paper_mean": [float(row["mean"])]})
+    t1 = table1(results)
+    s = with_scaled(cell, t1).iloc[0]
+    inside = abs(ours - row["mean"]) <= row["band"]
+    line += (f"; paper {row['mean']:.2f} +/- {row['std']:.2f} (band +/- {row['band']:.1f}): "
+             f"{'in band' if inside else 'OUTSIDE the band'}, {ours - row['mean']:+.2f}; scaled "
+             f"{s.scaled:.2f} (paper's {s.paper_scaled:.2f})")  # fmt: skip
+    mine = t1.set_index("task").loc[task]
+    if not np.isnan(mine.expert_mean - mine.random_mean) and mine.expert_mean != mine.random_mean:
+        # Against our own expert: tells a weaker expert apart from a weaker imitation.
+        own = (ours - mine.random_mean) / (mine.expert_mean - mine.random_mean)
+        line += f"; {own:.2f} on our expert dataset's scale"
+    return line
+
+
+def diagnose(results: Path, task: Task, algo: str, k: int, lam: float = 0.0) -> str:
+    """The diagnosis of the cell (task, algo, k, lam) as Markdown lines."""
+    cell = run_dir(results, task.name, algo, k, 0, lam).parent
+    runs = sorted(cell.glob("seed-*"), key=lambda d: int(d.name.removeprefix("seed-")))
+    if not runs:
+        raise ImitateError(f"no runs of {algo} {task.name} k={k}"
+                           f"{f' causal entropy {lam:g}' if lam else ''} under {cell}")  # fmt: skip
+    name = f"{display(algo)}{f' λ={lam:g}' if lam else ''}"
+    lines, means, stds = [f"# {name} {task.name} k={k} ({cell})", ""], [], []
+    lines.append(_first_k(results, task.name, k))
+    today = registry_config(task, algo, lam)
+    digest = dataset_digest(results, task.name)
+    for run in runs:
+        try:
+            cfg = json.loads((run / "config.json").read_text())
+        except (OSError, ValueError):
+            lines.append(f"- {run.name}: no readable config.json")
+            continue
+        if not (run / "eval.json").exists():
+            lines.append(f"- {run.name}: not finished")
+            continue
+        try:
+            ev = json.loads((run / "eval.json").read_text())
+            float(ev["mean"]), float(ev["std"])
+        except (OSError, ValueError, KeyError, TypeError):
+            lines.append(f"- {run.name}: unreadable eval.json")
+            continue
+        why = recorded_staleness(cfg, ALGO_VERSIONS.get(algo), digest)
+        if why is None:  # a stale run is not in the cell (Table 3 leaves it out too)
+            means.append(float(ev["mean"]))
+            stds.append(float(ev["std"]))
+        by = ", ".join(f"{t['git_revision'][:7]} from {t['from_iteration']}"
+                       for t in cfg.get("trained_by") or [] if "git_revision" in t)  # fmt: skip
+        lines.append(f"- {run.name}{f' [STALE: {why}]' if why else ''}"
+                     f"{f' (trained by {by})' if by else ''}: "
+                     f"{_rollouts(ev, task.horizon)}")  # fmt: skip
+        try:
+            p = pd.read_csv(run / "progress.csv")
+        except (OSError, ValueError, pd.errors.EmptyDataError):
+            p = pd.DataFrame()
+        lines += [f"  - {line}" for line in _curves(p, expert_gain(run / "progress.csv"))]
+        diffs = config_differences(cfg, today)
+        lines.append("  - configuration: " + ("as the registry gives today (SPEC.md)" if not diffs
+                                              else "differs from the registry: "
+                                              + "; ".join(diffs)))  # fmt: skip
+    lines.insert(
+        2,
+        _cell(results, task.name, algo, k, lam, means, stds)
+        if means
+        else "- ours: no finished run of the current code and dataset",
+    )
+    return "\n".join(lines)

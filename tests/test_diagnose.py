@@ -1,0 +1,110 @@
+"""imitate diagnose: a cell's runs summarised with exact numbers, stale runs left out, bad input."""
+
+import json
+
+import numpy as np
+import pandas as pd
+from typer.testing import CliRunner
+
+from imitate.cli import app
+from imitate.diagnose import config_differences, diagnose, registry_config
+from imitate.runs import file_sha256
+from imitate.tasks import ALGO_VERSIONS, get_task
+
+HOPPER = get_task("hopper")
+
+
+def _results(tmp):
+    """Hopper GAIL k=4: 2 current runs (one at max_kl 0.02), a stale one, an unfinished one."""
+    data = tmp / "data" / "hopper"
+    data.mkdir(parents=True)
+    lengths = np.array([1000, 600, 1000, 1000, 1000])
+    per_step = [3.5, 2.0, 3.6, 3.4, 1.0]
+    rewards = np.concatenate([np.full(n, r) for n, r in zip(lengths, per_step, strict=True)])
+    np.savez(data / "demos.npz", lengths=lengths, rewards=rewards)
+    (data / "table1.json").write_text(json.dumps({
+        "random": {"mean": 10.0, "std": 1.0}, "expert": {"mean": 3010.0, "std": 5.0}}))  # fmt: skip
+    digest = file_sha256(data / "demos.npz")
+    cell = tmp / "runs" / "hopper" / "gail" / "trajs-4"
+    for seed, mean in enumerate([3600.0, 3500.0, 100.0, None]):
+        run = cell / f"seed-{seed}"
+        run.mkdir(parents=True)
+        cfg = {"task": "hopper", "algo": "gail", "trajectories": 4, "seed": seed,
+               "causal_entropy": 0.0, "algo_version": ALGO_VERSIONS["gail"] - (seed == 2),
+               "dataset": {"sha256": digest}, **registry_config(HOPPER, "gail", 0.0),
+               "trained_by": [{"git_revision": "abcdef0123", "from_iteration": 0}]}  # fmt: skip
+        if seed == 1:
+            cfg["trpo"] = {**cfg["trpo"], "max_kl": 0.02}
+        (run / "config.json").write_text(json.dumps(cfg))
+        if mean is None:
+            continue
+        # 48 rollouts reach the horizon, 2 end early
+        rets = [mean] * 48 + [50.0, 70.0]
+        (run / "eval.json").write_text(json.dumps({
+            "returns": rets, "lengths": [1000] * 48 + [30, 90],
+            "mean": float(np.mean(rets)), "std": float(np.std(rets))}))  # fmt: skip
+        it = np.arange(201)
+        prog = pd.DataFrame({"iter": it, "return_mean": 10.0 * it + 100.0,
+                             "entropy": 4.0 - it / 50, "disc_acc_expert": 0.5 + it / 400,
+                             "disc_acc_policy": 0.9 - it / 1000,
+                             "budget_eval_mean": np.where(it % 25 == 24, it * 1.0, np.nan),
+                             })  # fmt: skip
+        prog.to_csv(run / "progress.csv", index=False)
+    return tmp
+
+
+def test_diagnose_gives_the_cell_the_runs_and_their_curves_exactly(tmp_path):
+    text = diagnose(_results(tmp_path), HOPPER, "gail", 4)
+    lines = text.splitlines()
+    m0, m1 = np.mean([3600.0] * 48 + [50, 70]), np.mean([3500.0] * 48 + [50, 70])
+    ours = (m0 + m1) / 2
+    # the stale seed-2 and the unfinished seed-3 are not in the cell; std across the 2 runs
+    # the band: 5% of the paper's expert - random, (3571.38 - 14.47) / 20 = 177.85 > 2 x 18.85
+    assert lines[2].startswith(f"- ours: {ours:.2f} +/- {abs(m0 - m1) / 2:.2f} over 2 runs; "
+                               "paper 3604.94 +/- 18.85 (band +/- 177.8): OUTSIDE the band, "
+                               f"{ours - 3604.94:+.2f}")  # fmt: skip
+    assert f"scaled {(ours - 10.0) / (3571.38 - 14.47):.2f} (paper's 1.01)" in lines[2]
+    assert lines[2].endswith(f"{(ours - 10.0) / 3000.0:.2f} on our expert dataset's scale")
+    assert lines[3] == ("- dataset: the first 4 trajectories return 3500.0, 1200.0, "
+                        "3600.0, 3400.0 (mean 2925.00); 3 of 4 run 1000 steps, the shortest "
+                        "600")  # fmt: skip
+    assert (f"- seed-0 (trained by abcdef0 from 0): eval {m0:.2f} +/- " in text
+            and "48 reach 1000 steps (returns 3600.0 to 3600.0, mean 3600.0), 2 end early "
+                "(lengths 30-90, returns 50.0 to 70.0)" in text)  # fmt: skip
+    assert "  - budget curve (10 deterministic episodes): it24=24.0, it49=49.0, it99=99.0, " \
+           "it149=149.0, it199=199.0" in text  # fmt: skip
+    # gain over the last 100 iterations, on 20-iteration means: (2005 - 1005) / 1005
+    assert f"last 100 iterations {100 * 1000 / 1005:+.1f}%" in text
+    assert "policy entropy: 4.00 -> 0.00" in text
+    assert "discriminator accuracy from iteration 25: expert 0.56-1.00, policy 0.70-0.88" in text
+    assert text.count("configuration: as the registry gives today (SPEC.md)") == 2  # seeds 0, 2
+    assert "configuration: differs from the registry: trpo.max_kl: 0.02 (registry 0.01)" in text
+    assert "- seed-2 [STALE: older algorithm]" in text and "- seed-3: not finished" in text
+
+
+def test_config_differences_reads_old_configs_as_the_sweep_does():
+    today = registry_config(HOPPER, "gail", 0.0)
+    # a config written before the sampler and the discriminator were recorded apart
+    old = {"algo": "gail", **today, "trpo": {**today["trpo"], "backend": "gymnasium",
+                                             "num_envs": 16}}  # fmt: skip
+    del old["sampler"], old["gail"]
+    assert config_differences(old, today) == []
+    assert config_differences({**today, "env_id": "Hopper-v1"}, today) == [
+        "env_id: Hopper-v1 (registry Hopper-v5)"]  # fmt: skip
+
+
+def test_diagnose_bad_input_is_one_line(tmp_path):
+    runner = CliRunner()
+    for args, says in [
+        (["gail", "hopper", "--trajectories", "11"], "no runs of gail hopper k=11"),
+        (["gail", "pong", "--trajectories", "4"], "unknown task 'pong'"),
+        (["dagger", "hopper", "--trajectories", "4"], "unknown algorithm 'dagger'"),
+        (["gail", "hopper", "--trajectories", "0"], "--trajectories must be positive"),
+    ]:
+        res = runner.invoke(app, ["diagnose", *args, "--results", str(tmp_path)])
+        lines = [x for x in res.output.splitlines() if x.strip()]
+        assert res.exit_code == 1 and len(lines) == 1 and says in lines[0], res.output
+    _results(tmp_path)
+    res = runner.invoke(app, ["diagnose", "gail", "hopper", "--trajectories", "4",
+                              "--results", str(tmp_path)])  # fmt: skip
+    assert res.exit_code == 0 and "over 2 runs" in res.output
