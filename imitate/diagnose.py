@@ -79,6 +79,11 @@ def _curves(p: pd.DataFrame, gain: float | None) -> list[str]:
         if gain is not None:
             line += f"; last 100 iterations {100 * gain:+.1f}%"
         out.append(line)
+    if "val_score" in p and len(p):  # BC: the held-out score of bc.py; its best step is kept
+        best = p.loc[p.val_score.idxmax()]
+        out.append(f"BC validation score: {p.val_score.iloc[0]:.3f} (step 0) -> best "
+                   f"{best.val_score:.3f} at step {int(best.step)} of {int(p.step.iloc[-1])}; "
+                   f"train NLL {p.train_nll.iloc[-1]:.3f} at the end")  # fmt: skip
     if "entropy" in p and len(p):
         out.append(f"policy entropy: {p.entropy.iloc[0]:.2f} -> {p.entropy.iloc[-1]:.2f}")
     if "disc_acc_expert" in p:

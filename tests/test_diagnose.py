@@ -108,3 +108,23 @@ def test_diagnose_bad_input_is_one_line(tmp_path):
     res = runner.invoke(app, ["diagnose", "gail", "hopper", "--trajectories", "4",
                               "--results", str(tmp_path)])  # fmt: skip
     assert res.exit_code == 0 and "over 2 runs" in res.output
+
+
+def test_diagnose_a_bc_cell_shows_its_validation_curve(tmp_path):
+    results = _results(tmp_path)
+    run = results / "runs" / "hopper" / "bc" / "trajs-4" / "seed-0"
+    run.mkdir(parents=True)
+    cfg = json.loads((results / "runs/hopper/gail/trajs-4/seed-0/config.json").read_text())
+    cfg = {k: v for k, v in cfg.items() if k not in ("trpo", "gail")}
+    cfg.update(algo="bc", algo_version=ALGO_VERSIONS["bc"], **registry_config(HOPPER, "bc", 0.0))
+    (run / "config.json").write_text(json.dumps(cfg))
+    (run / "eval.json").write_text(json.dumps({"returns": [400.0, 600.0], "lengths": [90, 150],
+                                               "mean": 500.0, "std": 100.0}))  # fmt: skip
+    curve = {"step": [0, 1000, 2000], "train_nll": [3.0, 1.0, -2.0], "val_score": [-9, -1.5, -2.5]}
+    pd.DataFrame(curve).to_csv(run / "progress.csv", index=False)
+    text = diagnose(results, HOPPER, "bc", 4)
+    assert "- ours: 500.00 +/- 100.00 over its rollouts (1 run); paper 394.99" in text
+    assert "0 reach 1000 steps, 2 end early (lengths 90-150, returns 400.0 to 600.0)" in text
+    assert ("BC validation score: -9.000 (step 0) -> best -1.500 at step 1000 of 2000; train "
+            "NLL -2.000 at the end") in text  # fmt: skip
+    assert "configuration: as the registry gives today (SPEC.md)" in text
