@@ -187,6 +187,19 @@ def sweep(
                     ready.add(t)
                 except ImitateError as e:
                     report(f"dataset {t}: FAILED: {e}")
+        # A dataset resampled just now (its expert retrained) makes its finished runs stale:
+        # they rerun in this sweep, not the next.
+        planned = set(todo_runs)
+        new = {j for j in runs if j not in planned and status(j, results) != "done"}
+        if new:
+            report(f"{len(new)} finished runs are stale on a resampled dataset and rerun")
+            todo_runs = [j for j in runs if j in planned or j in new]  # grid order
+            total += len(new)
+            counts["skipped"] -= len(new)
+            skipped_before -= len(new)
+            if deadline is not None:
+                est = {j.label: estimate_seconds(j, results) for j in new}
+                deadline.estimates.update({k: e for k, e in est.items() if e is not None})
         blocked = [j for j in todo_runs if j.task not in ready]
         counts["failed"] += len(blocked)
         executor([j for j in todo_runs if j.task in ready], results, force, done, deadline)

@@ -364,3 +364,32 @@ def test_run_all_sizes_on_the_command_line(tmp_path, cartpole_results):
         res = CliRunner().invoke(app, ["run-all", "--tasks", "cartpole", "--sizes", bad,
                                        "--dry-run", "--results", str(tmp_path)])  # fmt: skip
         assert res.exit_code == 1 and says in res.output and "Traceback" not in res.output
+
+
+def test_runs_on_a_dataset_the_sweep_resamples_rerun_in_that_same_sweep(cartpole_results):
+    from imitate.demos import file_sha256
+
+    results = cartpole_results
+    (results / "experts/cartpole/eval.json").write_text('{"returns": [200.0]}')
+    lines: list[str] = []
+
+    def run_all() -> dict[str, int]:
+        return sweep.sweep(["cartpole"], ["bc"], "smoke", results, sweep.local_executor(1),
+                           report=lines.append)  # fmt: skip
+
+    assert run_all()["done"] == 2
+    # GIVEN a dataset sampled from an earlier expert (the expert trained on since, e.g. a
+    # raised registry budget): the next sweep resamples it before the grid...
+    _write(results / "data/cartpole/meta.json",
+           {"expert_sha256": "0" * 64, "seed": 0, "trajectories": 10})  # fmt: skip
+    counts = run_all()
+    # ...and THEN reruns the two BC runs made on the old one, in the same sweep
+    assert counts["done"] == 2 and counts["skipped"] == 0, lines
+    assert "2 finished runs are stale on a resampled dataset and rerun" in lines
+    digest = file_sha256(results / "data/cartpole/demos.npz")
+    for job in sweep.grid(["cartpole"], ["bc"], "smoke"):
+        assert sweep.status(job, results) == "done"
+        config = json.loads((job.out_dir(results) / "config.json").read_text())
+        assert config["dataset"]["sha256"] == digest
+    assert run_all() == {"done": 0, "failed": 0, "locked": 0, "skipped": 2, "deferred": 0,
+                         "stopped": 0}  # fmt: skip
