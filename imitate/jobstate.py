@@ -156,14 +156,17 @@ def _progress_rows(out: Path) -> int:
         return 0
 
 
-def dry_run(jobs: list[Job], results: Path, preset: str) -> list[dict[str, Any]]:
+def dry_run(
+    jobs: list[Job], results: Path, preset: str, resample: dict[str, str] | None = None
+) -> list[dict[str, Any]]:
     """Per task and algorithm of ``jobs`` (a ``grid``): state counts and what is still to do.
 
     ``env_steps_left`` counts only what a run in flight has still to do (it resumes from its
     checkpoint); ``core_h_left`` is the estimated core-hours at this results directory's
     measured pace (``estimate_seconds``) of the jobs that have a measurement (``unestimated``
     counts those without one).  Then a row for each task's expert, if ``preset``'s
-    is not done.
+    is not done.  ``resample``: task -> why its dataset is resampled before the grid runs; its
+    finished runs count as stale, for that reason (``sweep.dry_run``).
     """
     rows: dict[tuple[str, str], dict[str, Any]] = {}
     tasks = list(dict.fromkeys(j.task for j in jobs))
@@ -174,9 +177,12 @@ def dry_run(jobs: list[Job], results: Path, preset: str) -> list[dict[str, Any]]
                                                  "env_steps_left": 0, "core_h_left": 0.0,
                                                  "unestimated": 0})  # fmt: skip
         st = status(job, results)
+        why = None
+        if st == "done" and job.task in (resample or {}):
+            st, why = "stale", (resample or {})[job.task]
         row[st] += 1
         if st == "stale":
-            why = staleness(job.out_dir(results) / "config.json", job, results)
+            why = why or staleness(job.out_dir(results) / "config.json", job, results)
             reasons = dict(r.rsplit(" x", 1) for r in row["why_stale"].split("; ") if r)
             reasons[str(why)] = str(int(reasons.get(str(why), 0)) + 1)
             row["why_stale"] = "; ".join(f"{k} x{v}" for k, v in reasons.items())

@@ -24,13 +24,13 @@ from imitate.jobs import PRESETS, Job, expert_job, get_preset, grid, interleave,
 from imitate.jobstate import (
     STATES,
     Deadline,
-    dry_run,
     estimate_seconds,
     recorded_seed,
     staleness,
     status,
     summary,
 )
+from imitate.jobstate import dry_run as jobstate_dry_run
 from imitate.records import SweepRecord
 from imitate.runs import (
     ImitateError,
@@ -47,6 +47,7 @@ __all__ = [
     "Executor",
     "Job",
     "SweepRecord",
+    "dataset_staleness",
     "dry_run",
     "ensure_dataset",
     "estimate_seconds",
@@ -66,29 +67,48 @@ __all__ = [
 ]
 
 
-def ensure_dataset(task: str, results: Path, backend: str = "gymnasium") -> None:
-    """Sample the task's dataset from its expert if missing or stale.
+def dataset_staleness(task: str, results: Path) -> str | None:
+    """Why a sweep would (re)sample the task's dataset before its runs, or None.
 
-    Stale: ``meta.json`` names another expert (one retrained since), or was made by an older
-    sampling rule (``demos.SAMPLING_VERSION``); it is resampled with its recorded order and
-    seed.  A dataset without ``meta.json`` (brought from elsewhere) is kept as is.
+    ``no dataset``; ``older sampling rule`` (``demos.SAMPLING_VERSION``); ``earlier expert``
+    (``meta.json`` names another expert than ``policy.pt``, one retrained since).  A
+    dataset without ``meta.json``'s expert hash (brought from elsewhere) is kept as is.
     """
-    from imitate.demos import SAMPLING_VERSION, data_dir, file_sha256, sample_data
+    from imitate.demos import SAMPLING_VERSION, data_dir, file_sha256
 
     d = data_dir(results, task)
-    meta: dict[str, Any] = {}
-    if (d / "meta.json").exists():
-        with contextlib.suppress(OSError, json.JSONDecodeError):
-            meta = json.loads((d / "meta.json").read_text())
+    if not (d / "demos.npz").exists():
+        return "no dataset"
+    meta = _meta(d)
+    recorded = meta.get("expert_sha256")
+    if recorded is None:
+        return None
+    if (meta.get("sampling") or {}).get("version", 1) != SAMPLING_VERSION:
+        return "older sampling rule"
+    expert = results / "experts" / task / "policy.pt"
+    if expert.exists() and recorded != file_sha256(expert):
+        return "earlier expert"
+    return None
+
+
+def _meta(d: Path) -> dict[str, Any]:
+    """A dataset's ``meta.json``; {} when missing or unreadable."""
+    with contextlib.suppress(OSError, ValueError, TypeError):
+        return dict(json.loads((d / "meta.json").read_text()))
+    return {}
+
+
+def ensure_dataset(task: str, results: Path, backend: str = "gymnasium") -> None:
+    """Sample the task's dataset from its expert if missing or stale (``dataset_staleness``).
+
+    A stale dataset is resampled with its recorded order and seed.
+    """
+    from imitate.demos import data_dir, sample_data
+
+    if dataset_staleness(task, results) is None:
+        return
+    meta = _meta(data_dir(results, task))
     sampling = meta.get("sampling") or {}
-    if (d / "demos.npz").exists():
-        expert = results / "experts" / task / "policy.pt"
-        recorded = meta.get("expert_sha256")
-        if recorded is None:
-            return
-        current_rule = sampling.get("version", 1) == SAMPLING_VERSION
-        if current_rule and (not expert.exists() or recorded == file_sha256(expert)):
-            return
     # The task's own expert under ``results``; else the one the dataset was made from (the
     # ordering study's datasets live in a results tree without experts).
     expert_path = None
@@ -97,6 +117,23 @@ def ensure_dataset(task: str, results: Path, backend: str = "gymnasium") -> None
     sample_data(get_task(task), results, meta.get("trajectories"), expert_path,
                 seed=meta.get("seed", 0), order=sampling.get("order", "finish"),
                 workers=sampling.get("workers"))  # fmt: skip
+
+
+def dry_run(jobs: list[Job], results: Path, preset: str) -> list[dict[str, Any]]:
+    """``jobstate.dry_run``, with the finished runs a sweep would redo counted as stale.
+
+    A sweep resamples a dataset before the grid runs when it is of an earlier expert, or of an
+    expert still training on (a raised registry budget).
+    """
+    resample = {}
+    for t in dict.fromkeys(j.task for j in jobs):
+        why = dataset_staleness(t, results)
+        kept = not _meta(results / "data" / t).get("expert_sha256")  # brought from elsewhere
+        if why is None and not kept and status(expert_job(t, preset), results) != "done":
+            why = "expert still training"
+        if why not in (None, "no dataset"):
+            resample[t] = f"dataset resampled first ({why})"
+    return jobstate_dry_run(jobs, results, preset, resample)
 
 
 def sweep(

@@ -367,7 +367,7 @@ def test_run_all_sizes_on_the_command_line(tmp_path, cartpole_results):
 
 
 def test_runs_on_a_dataset_the_sweep_resamples_rerun_in_that_same_sweep(cartpole_results):
-    from imitate.demos import file_sha256
+    from imitate.demos import SAMPLING_VERSION, file_sha256
 
     results = cartpole_results
     (results / "experts/cartpole/eval.json").write_text('{"returns": [200.0]}')
@@ -381,7 +381,12 @@ def test_runs_on_a_dataset_the_sweep_resamples_rerun_in_that_same_sweep(cartpole
     # GIVEN a dataset sampled from an earlier expert (the expert trained on since, e.g. a
     # raised registry budget): the next sweep resamples it before the grid...
     _write(results / "data/cartpole/meta.json",
-           {"expert_sha256": "0" * 64, "seed": 0, "trajectories": 10})  # fmt: skip
+           {"expert_sha256": "0" * 64, "seed": 0, "trajectories": 10,
+            "sampling": {"version": SAMPLING_VERSION}})  # fmt: skip
+    jobs = sweep.grid(["cartpole"], ["bc"], "smoke")
+    (row,) = [r for r in sweep.dry_run(jobs, results, "smoke") if r["algo"] == "bc"]
+    assert (row["done"], row["stale"]) == (0, 2)  # the dry run already counts them
+    assert row["why_stale"] == "dataset resampled first (earlier expert) x2"
     counts = run_all()
     # ...and THEN reruns the two BC runs made on the old one, in the same sweep
     assert counts["done"] == 2 and counts["skipped"] == 0, lines
@@ -393,3 +398,11 @@ def test_runs_on_a_dataset_the_sweep_resamples_rerun_in_that_same_sweep(cartpole
         assert config["dataset"]["sha256"] == digest
     assert run_all() == {"done": 0, "failed": 0, "locked": 0, "skipped": 2, "deferred": 0,
                          "stopped": 0}  # fmt: skip
+    # an expert that trains on (a raised budget) will change: its dataset, and the runs, redo
+    (results / "experts/cartpole/eval.json").unlink()
+    (row,) = [r for r in sweep.dry_run(jobs, results, "smoke") if r["algo"] == "bc"]
+    assert row["why_stale"] == "dataset resampled first (expert still training) x2"
+    # a dataset brought from elsewhere (no expert hash in meta.json) is kept, and so are its runs
+    (results / "data/cartpole/meta.json").unlink()
+    (row,) = [r for r in sweep.dry_run(jobs, results, "smoke") if r["algo"] == "bc"]
+    assert (row["done"], row["stale"]) == (2, 0)
