@@ -18,6 +18,7 @@ import numpy as np
 import pandas as pd
 
 from imitate.algorithms import display
+from imitate.demos import load_dataset
 from imitate.imitation import run_dir
 from imitate.runs import ImitateError, dataset_digest, recorded_staleness
 from imitate.tables import expert_gain
@@ -27,17 +28,15 @@ DISC_FROM = 25
 """Discriminator accuracies are summarised from this iteration on (the first ones are noise)."""
 
 
-def _first_k(results: Path, task: str, k: int) -> str:
+def _first_k(results: Path, task: Task, k: int) -> str:
     """The first k dataset trajectories' true returns and lengths, as a line."""
-    path = results / "data" / task / "demos.npz"
+    path = results / "data" / task.name / "demos.npz"
     try:
-        with np.load(path) as z:
-            lengths, rewards = np.asarray(z["lengths"]), np.asarray(z["rewards"])
-    except (OSError, ValueError, KeyError) as e:
-        return f"- dataset: cannot read {path} ({type(e).__name__})"
-    starts = np.concatenate([[0], np.cumsum(lengths)[:-1]]).astype(int)
-    rets, lens = np.add.reduceat(rewards, starts)[:k], lengths[:k]
-    full = int((lens == lens.max()).sum()) if len(lens) else 0
+        data = load_dataset(path, task)
+    except ImitateError as e:
+        return f"- dataset: {e}"
+    rets, lens = data.returns[:k], data.lengths[:k]
+    full = int((lens == lens.max()).sum())
     return (f"- dataset: the first {len(rets)} trajectories return "
             f"{', '.join(f'{r:.1f}' for r in rets)} (mean {rets.mean():.2f}); "
             f"{full} of {len(lens)} run {lens.max()} steps, the shortest {lens.min()}")  # fmt: skip
@@ -174,7 +173,7 @@ def diagnose(results: Path, task: Task, algo: str, k: int, lam: float = 0.0) -> 
                            f"{f' causal entropy {lam:g}' if lam else ''} under {cell}")  # fmt: skip
     name = f"{display(algo)}{f' λ={lam:g}' if lam else ''}"
     lines, means, stds = [f"# {name} {task.name} k={k} ({cell})", ""], [], []
-    lines.append(_first_k(results, task.name, k))
+    lines.append(_first_k(results, task, k))
     today = registry_config(task, algo, lam)
     digest = dataset_digest(results, task.name)
     for run in runs:

@@ -67,12 +67,13 @@ __all__ = [
 ]
 
 
-def dataset_staleness(task: str, results: Path) -> str | None:
+def dataset_staleness(task: str, results: Path, expert_pending: bool = False) -> str | None:
     """Why a sweep would (re)sample the task's dataset before its runs, or None.
 
     ``no dataset``; ``older sampling rule`` (``demos.SAMPLING_VERSION``); ``earlier expert``
-    (``meta.json`` names another expert than ``policy.pt``, one retrained since).  A
-    dataset without ``meta.json``'s expert hash (brought from elsewhere) is kept as is.
+    (``meta.json`` names another expert than ``policy.pt``, one retrained since); with
+    ``expert_pending`` (the sweep will train the expert on first), ``expert still training``.
+    A dataset without ``meta.json``'s expert hash (brought from elsewhere) is kept as is.
     """
     from imitate.demos import SAMPLING_VERSION, data_dir, file_sha256
 
@@ -88,7 +89,7 @@ def dataset_staleness(task: str, results: Path) -> str | None:
     expert = results / "experts" / task / "policy.pt"
     if expert.exists() and recorded != file_sha256(expert):
         return "earlier expert"
-    return None
+    return "expert still training" if expert_pending else None
 
 
 def _meta(d: Path) -> dict[str, Any]:
@@ -127,10 +128,8 @@ def dry_run(jobs: list[Job], results: Path, preset: str) -> list[dict[str, Any]]
     """
     resample = {}
     for t in dict.fromkeys(j.task for j in jobs):
-        why = dataset_staleness(t, results)
-        kept = not _meta(results / "data" / t).get("expert_sha256")  # brought from elsewhere
-        if why is None and not kept and status(expert_job(t, preset), results) != "done":
-            why = "expert still training"
+        pending = status(expert_job(t, preset), results) != "done"
+        why = dataset_staleness(t, results, expert_pending=pending)
         if why not in (None, "no dataset"):
             resample[t] = f"dataset resampled first ({why})"
     return jobstate_dry_run(jobs, results, preset, resample)

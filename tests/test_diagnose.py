@@ -7,6 +7,7 @@ import pandas as pd
 from typer.testing import CliRunner
 
 from imitate.cli import app
+from imitate.demos import Dataset, save_dataset
 from imitate.diagnose import config_differences, diagnose, registry_config
 from imitate.runs import file_sha256
 from imitate.tasks import ALGO_VERSIONS, get_task
@@ -21,7 +22,11 @@ def _results(tmp):
     lengths = np.array([1000, 600, 1000, 1000, 1000])
     per_step = [3.5, 2.0, 3.6, 3.4, 1.0]
     rewards = np.concatenate([np.full(n, r) for n, r in zip(lengths, per_step, strict=True)])
-    np.savez(data / "demos.npz", lengths=lengths, rewards=rewards)
+    n = int(lengths.sum())
+    save_dataset(data / "demos.npz", Dataset(
+        "hopper", obs=np.zeros((n, HOPPER.obs_dim), np.float32),
+        acts=np.zeros((n, HOPPER.act_dim)), rewards=rewards, lengths=lengths,
+        terminated=lengths < 1000, truncated=lengths == 1000))  # fmt: skip
     (data / "table1.json").write_text(json.dumps({
         "random": {"mean": 10.0, "std": 1.0}, "expert": {"mean": 3010.0, "std": 5.0}}))  # fmt: skip
     digest = file_sha256(data / "demos.npz")
@@ -128,3 +133,16 @@ def test_diagnose_a_bc_cell_shows_its_validation_curve(tmp_path):
     assert ("BC validation score: -9.000 (step 0) -> best -1.500 at step 1000 of 2000; train "
             "NLL -2.000 at the end") in text  # fmt: skip
     assert "configuration: as the registry gives today (SPEC.md)" in text
+
+
+def test_diagnose_names_a_missing_or_corrupt_dataset_and_still_reports_the_runs(tmp_path):
+    results = _results(tmp_path)
+    demos = results / "data" / "hopper" / "demos.npz"
+    demos.write_bytes(b"not a zip")
+    lines = diagnose(results, HOPPER, "gail", 4).splitlines()
+    assert lines[3].startswith(f"- dataset: corrupt dataset {demos}")
+    # the runs are still listed; their recorded dataset hash no longer matches the file
+    assert any(x.startswith("- seed-0 [STALE: dataset resampled] (trained by") for x in lines)
+    demos.unlink()
+    lines = diagnose(results, HOPPER, "gail", 4).splitlines()
+    assert lines[3] == f"- dataset: missing dataset {demos}; run `imitate sample-data hopper`"

@@ -52,6 +52,7 @@ ALLOWED = {
         "algorithms",
         "bc",
         "config",
+        "demos",
         "imitation",
         "paper",
         "runs",

@@ -406,3 +406,26 @@ def test_runs_on_a_dataset_the_sweep_resamples_rerun_in_that_same_sweep(cartpole
     (results / "data/cartpole/meta.json").unlink()
     (row,) = [r for r in sweep.dry_run(jobs, results, "smoke") if r["algo"] == "bc"]
     assert (row["done"], row["stale"]) == (2, 0)
+
+
+def test_dataset_staleness_names_the_first_reason_and_keeps_brought_datasets(cartpole_results):
+    from imitate.demos import SAMPLING_VERSION, file_sha256
+
+    results, d = cartpole_results, cartpole_results / "data/cartpole"
+    expert = file_sha256(results / "experts/cartpole/policy.pt")
+
+    def meta(sha: str, version: int = SAMPLING_VERSION) -> None:
+        _write(d / "meta.json", {"expert_sha256": sha, "sampling": {"version": version}})
+
+    meta(expert)
+    assert sweep.dataset_staleness("cartpole", results) is None
+    assert sweep.dataset_staleness("cartpole", results, expert_pending=True) == (
+        "expert still training")  # fmt: skip
+    meta("0" * 64)
+    assert sweep.dataset_staleness("cartpole", results, expert_pending=True) == "earlier expert"
+    meta(expert, SAMPLING_VERSION - 1)
+    assert sweep.dataset_staleness("cartpole", results) == "older sampling rule"
+    (d / "meta.json").unlink()  # brought from elsewhere: kept, whatever the expert does
+    assert sweep.dataset_staleness("cartpole", results, expert_pending=True) is None
+    (d / "demos.npz").unlink()
+    assert sweep.dataset_staleness("cartpole", results, expert_pending=True) == "no dataset"
