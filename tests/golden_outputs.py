@@ -43,17 +43,19 @@ def produce(root: Path) -> dict[str, str]:
     from imitate.imitation import run, run_dir
     from imitate.tasks import TASKS
 
-    for task in ("cartpole", "acrobot", "hopper"):
+    mujoco = ("hopper", "halfcheetah", "walker", "ant", "reacher")
+    for task in ("cartpole", "acrobot", *mujoco):
         for part in (f"data/{task}", f"experts/{task}"):
             shutil.copytree(REPO / "results" / part, root / part, dirs_exist_ok=True,
                             ignore=shutil.ignore_patterns("checkpoint.pt"))  # fmt: skip
     out: dict[str, str] = {}
     jobs = [(t, a, k, s) for t in ("cartpole", "acrobot") for a in ALGOS for k in (1, 4)
             for s in (0, 1)]  # fmt: skip
-    jobs.append(("hopper", "gail", 4, 0))
+    # every MuJoCo task with runs to do: their env steps (rollout.Sampler's) must not change
+    jobs += [(t, "gail", 4, 0) for t in mujoco]
     for task, algo, k, seed in jobs:
-        iters = 50 if algo == "bc" else (3 if task == "hopper" else 5)
-        batch = None if algo == "bc" else (5000 if task == "hopper" else 1000)
+        iters = 50 if algo == "bc" else (3 if task in mujoco else 5)
+        batch = None if algo == "bc" else (5000 if task in mujoco else 1000)
         run(TASKS[task], algo, k, seed, root, iterations=iters, batch_size=batch)
         d = run_dir(root, task, algo, k, seed, 0.0)
         for name in ("progress.csv", "eval.json"):
