@@ -18,6 +18,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from imitate.envs import action_bounds, make_raw_env
+from imitate.fast_step import fast_step
 from imitate.nets import Actor
 from imitate.tasks import Task
 
@@ -95,11 +96,16 @@ class SamplerProtocol(Protocol):
 class Sampler:
     """``num_envs`` unwrapped envs of one task, stepped in lockstep; the cap is enforced here."""
 
-    def __init__(self, task: Task, num_envs: int = 16):
-        """Build the envs (checked against the registry's spaces)."""
+    def __init__(self, task: Task, num_envs: int = 16, fast: bool = True):
+        """Build the envs (checked against the registry's spaces).
+
+        ``fast``: step the MuJoCo envs with ``fast_step`` where it exists (the same numbers,
+        byte for byte, in less time); False calls ``env.step`` always (the benchmark's baseline).
+        """
         self.task = task
         self.envs = [make_raw_env(task) for _ in range(num_envs)]
         self.bounds = action_bounds(self.envs[0])
+        self.fast_steps = [fast_step(env) if fast else None for env in self.envs]
 
     def random_actor(self) -> Actor:
         """Uniform random actions, the paper's random policy (``print_env_randreturn.py``)."""
@@ -136,7 +142,7 @@ class Sampler:
     def _collect(self, actor: Actor, seq: np.random.SeedSequence, min_steps: int | None,
                  episodes: int | None, length_hint: float | None) -> Batch:  # fmt: skip
         """``sample`` on Gymnasium's envs (``length_hint`` unused)."""
-        task, envs = self.task, self.envs
+        task, envs, fast = self.task, self.envs, self.fast_steps
         n_envs, horizon, obs_dim = len(envs), task.horizon, task.obs_dim
         rng = np.random.default_rng(seq)
         env_seeds = seq.spawn(1)[0].generate_state(n_envs)
@@ -182,7 +188,10 @@ class Sampler:
                 ti = t[i]
                 obs_buf[i, ti] = cur[i]
                 act_buf[i, ti] = a
-                o, r, term, _, _ = envs[i].step(a if not task.discrete else int(a))
+                if fast[i] is not None:
+                    o, r, term = fast[i](a)
+                else:
+                    o, r, term, _, _ = envs[i].step(a if not task.discrete else int(a))
                 rew_buf[i, ti] = r
                 cur[i] = o
                 t[i] = ti + 1

@@ -1,0 +1,161 @@
+"""Gymnasium's MuJoCo v5 ``step``, without its Python overhead, bit for bit (a speed-up only).
+
+On the lighter MuJoCo tasks Gymnasium's ``step`` spends about as long in Python (bodies looked
+up by name, the healthy check made twice, a state vector built for it, the info dict) as MuJoCo
+spends simulating (``benchmarks/fast_step.py``).  ``fast_step(env)`` returns a function that
+does the same arithmetic, in the same order, on the same MuJoCo data, and returns only what the
+sampler keeps: the observation, the reward and ``terminated``.  It reads every setting (reward
+weights, ranges, observation flags) from the env itself.
+
+It is used only for the exact env classes below and only on the Gymnasium releases whose
+source it was checked against (``VERIFIED_GYMNASIUM``); anywhere else it returns None and the
+sampler calls ``env.step``.  ``tests/test_fast_step.py`` compares every step with ``env.step``
+byte for byte (resets and falls included), and ``tests/test_golden.py`` whole runs.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import gymnasium
+import mujoco
+import numpy as np
+
+StepFn = Callable[[np.ndarray], tuple[np.ndarray, float, bool]]
+"""action -> (observation, reward, terminated), as ``env.step`` gives them."""
+
+VERIFIED_GYMNASIUM = ("1.4.0",)
+"""Gymnasium releases whose v5 ``step`` code the functions below were written from."""
+
+
+def _simulate(env: gymnasium.Env) -> Callable[[np.ndarray], None]:
+    """``MujocoEnv.do_simulation(action, frame_skip)``: the shape check, ctrl, mj_step, rne."""
+    model, data, n = env.model, env.data, env.frame_skip
+    shape = (model.nu,)
+
+    def simulate(action: np.ndarray) -> None:
+        if np.shape(action) != shape:
+            raise ValueError(
+                f"Action dimension mismatch. Expected {shape}, found {np.shape(action)}"
+            )
+        data.ctrl[:] = action
+        mujoco.mj_step(model, data, nstep=n)
+        mujoco.mj_rnePostConstraint(model, data)
+
+    return simulate
+
+
+def _hopper_or_walker(env: gymnasium.Env) -> StepFn:
+    """``Hopper-v5``'s or ``Walker2d-v5``'s step (``HopperEnv.step``, ``Walker2dEnv.step``).
+
+    They differ only in the healthy check: Hopper's also bounds every state but x and z.
+    """
+    data, simulate, dt = env.data, _simulate(env), env.dt
+    w_fwd, w_ctrl, w_alive = env._forward_reward_weight, env._ctrl_cost_weight, env._healthy_reward
+    lo_s, hi_s = getattr(env, "_healthy_state_range", (-np.inf, np.inf))
+    lo_z, hi_z = env._healthy_z_range
+    lo_a, hi_a = env._healthy_angle_range
+    skip, stop = int(env._exclude_current_positions_from_observation), env._terminate_when_unhealthy
+    hopper = hasattr(env, "_healthy_state_range")
+
+    def step(action: np.ndarray) -> tuple[np.ndarray, float, bool]:
+        x_before = data.qpos[0]
+        simulate(action)
+        qpos, qvel = data.qpos, data.qvel
+        x_velocity = (qpos[0] - x_before) / dt
+        obs = np.concatenate((qpos[skip:], np.clip(qvel, -10, 10)))
+        z, angle = qpos[1:3]
+        healthy = (lo_z < z < hi_z) and (lo_a < angle < hi_a)
+        if hopper:
+            state = np.concatenate((qpos, qvel))[2:]
+            healthy = healthy and bool(np.all(np.logical_and(lo_s < state, state < hi_s)))
+        # healthy * w_alive: the same float whether healthy is a bool or numpy's bool
+        reward = (w_fwd * x_velocity + healthy * w_alive) - w_ctrl * np.sum(np.square(action))
+        return obs, reward, (not healthy) and stop
+
+    return step
+
+
+def _half_cheetah(env: gymnasium.Env) -> StepFn:
+    """``HalfCheetah-v5``'s step (``half_cheetah_v5.HalfCheetahEnv.step``); never terminates."""
+    data, simulate, dt = env.data, _simulate(env), env.dt
+    w_fwd, w_ctrl = env._forward_reward_weight, env._ctrl_cost_weight
+    skip = int(env._exclude_current_positions_from_observation)
+
+    def step(action: np.ndarray) -> tuple[np.ndarray, float, bool]:
+        x_before = data.qpos[0]
+        simulate(action)
+        qpos = data.qpos
+        x_velocity = (qpos[0] - x_before) / dt
+        obs = np.concatenate((qpos[skip:], data.qvel))
+        return obs, w_fwd * x_velocity - w_ctrl * np.sum(np.square(action)), False
+
+    return step
+
+
+def _reacher(env: gymnasium.Env) -> StepFn:
+    """``Reacher-v5``'s step (``reacher_v5.ReacherEnv.step``); never terminates."""
+    data, simulate = env.data, _simulate(env)
+    w_dist, w_ctrl = env._reward_dist_weight, env._reward_control_weight
+    tip, target = env.model.body("fingertip").id, env.model.body("target").id
+
+    def step(action: np.ndarray) -> tuple[np.ndarray, float, bool]:
+        simulate(action)
+        qpos, xpos = data.qpos, data.xpos
+        vec = xpos[tip] - xpos[target]
+        theta = qpos[:2]
+        obs = np.concatenate([np.cos(theta), np.sin(theta), qpos[2:], data.qvel[:2], vec[:2]])
+        reward = -np.linalg.norm(vec) * w_dist + -np.square(action).sum() * w_ctrl
+        return obs, reward, False
+
+    return step
+
+
+def _ant(env: gymnasium.Env) -> StepFn:
+    """``Ant-v5``'s step (``ant_v5.AntEnv.step``)."""
+    data, simulate, dt = env.data, _simulate(env), env.dt
+    w_fwd, w_ctrl, w_alive = env._forward_reward_weight, env._ctrl_cost_weight, env._healthy_reward
+    w_contact = env._contact_cost_weight
+    lo_c, hi_c = env._contact_force_range
+    lo_z, hi_z = env._healthy_z_range
+    body = env.model.body(env._main_body).id
+    skip, stop = (
+        2 * int(env._exclude_current_positions_from_observation),
+        env._terminate_when_unhealthy,
+    )
+    cfrc = env._include_cfrc_ext_in_observation
+
+    def step(action: np.ndarray) -> tuple[np.ndarray, float, bool]:
+        xy_before = data.xpos[body, :2].copy()
+        simulate(action)
+        qpos, qvel = data.qpos, data.qvel
+        x_velocity = ((data.xpos[body, :2] - xy_before) / dt)[0]
+        contact = np.clip(data.cfrc_ext, lo_c, hi_c)
+        parts = (qpos[skip:], qvel, contact[1:].flatten()) if cfrc else (qpos[skip:], qvel)
+        obs = np.concatenate(parts)
+        state = np.concatenate((qpos, qvel))
+        healthy = np.isfinite(state).all() and lo_z <= state[2] <= hi_z
+        rewards = x_velocity * w_fwd + healthy * w_alive
+        costs = w_ctrl * np.sum(np.square(action)) + w_contact * np.sum(np.square(contact))
+        return obs, rewards - costs, (not healthy) and stop
+
+    return step
+
+
+def _builders() -> dict[type, Callable[[gymnasium.Env], StepFn]]:
+    from gymnasium.envs.mujoco.ant_v5 import AntEnv
+    from gymnasium.envs.mujoco.half_cheetah_v5 import HalfCheetahEnv
+    from gymnasium.envs.mujoco.hopper_v5 import HopperEnv
+    from gymnasium.envs.mujoco.reacher_v5 import ReacherEnv
+    from gymnasium.envs.mujoco.walker2d_v5 import Walker2dEnv
+
+    return {HopperEnv: _hopper_or_walker, Walker2dEnv: _hopper_or_walker,
+            HalfCheetahEnv: _half_cheetah, ReacherEnv: _reacher, AntEnv: _ant}  # fmt: skip
+
+
+def fast_step(env: gymnasium.Env) -> StepFn | None:
+    """The bit-identical fast ``step`` of an unwrapped env, or None where there is none."""
+    if gymnasium.__version__ not in VERIFIED_GYMNASIUM or getattr(env, "render_mode", None):
+        return None
+    build = _builders().get(type(env))
+    return build(env) if build is not None else None
