@@ -28,6 +28,11 @@ VERIFIED_GYMNASIUM = ("1.4.0",)
 """Gymnasium releases whose v5 ``step`` code the functions below were written from."""
 
 
+def _sum(x: np.ndarray) -> np.floating:
+    """``np.sum(x)`` (and ``x.sum()``): the same reduction, without numpy's dispatch layers."""
+    return np.add.reduce(x, axis=None)
+
+
 def _simulate(env: gymnasium.Env) -> Callable[[np.ndarray], None]:
     """``MujocoEnv.do_simulation(action, frame_skip)``: the shape check, ctrl, mj_step, rne."""
     model, data, n = env.model, env.data, env.frame_skip
@@ -70,7 +75,7 @@ def _hopper_or_walker(env: gymnasium.Env) -> StepFn:
             state = np.concatenate((qpos, qvel))[2:]
             healthy = healthy and bool(np.all(np.logical_and(lo_s < state, state < hi_s)))
         # healthy * w_alive: the same float whether healthy is a bool or numpy's bool
-        reward = (w_fwd * x_velocity + healthy * w_alive) - w_ctrl * np.sum(np.square(action))
+        reward = (w_fwd * x_velocity + healthy * w_alive) - w_ctrl * _sum(np.square(action))
         return obs, reward, (not healthy) and stop
 
     return step
@@ -88,7 +93,7 @@ def _half_cheetah(env: gymnasium.Env) -> StepFn:
         qpos = data.qpos
         x_velocity = (qpos[0] - x_before) / dt
         obs = np.concatenate((qpos[skip:], data.qvel))
-        return obs, w_fwd * x_velocity - w_ctrl * np.sum(np.square(action)), False
+        return obs, w_fwd * x_velocity - w_ctrl * _sum(np.square(action)), False
 
     return step
 
@@ -105,7 +110,8 @@ def _reacher(env: gymnasium.Env) -> StepFn:
         vec = xpos[tip] - xpos[target]
         theta = qpos[:2]
         obs = np.concatenate([np.cos(theta), np.sin(theta), qpos[2:], data.qvel[:2], vec[:2]])
-        reward = -np.linalg.norm(vec) * w_dist + -np.square(action).sum() * w_ctrl
+        # np.linalg.norm of a float 1-d vector is sqrt(x.dot(x)), without its checks
+        reward = -np.sqrt(vec.dot(vec)) * w_dist + -_sum(np.square(action)) * w_ctrl
         return obs, reward, False
 
     return step
@@ -136,7 +142,7 @@ def _ant(env: gymnasium.Env) -> StepFn:
         state = np.concatenate((qpos, qvel))
         healthy = np.isfinite(state).all() and lo_z <= state[2] <= hi_z
         rewards = x_velocity * w_fwd + healthy * w_alive
-        costs = w_ctrl * np.sum(np.square(action)) + w_contact * np.sum(np.square(contact))
+        costs = w_ctrl * _sum(np.square(action)) + w_contact * _sum(np.square(contact))
         return obs, rewards - costs, (not healthy) and stop
 
     return step
