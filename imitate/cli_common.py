@@ -5,6 +5,7 @@ from __future__ import annotations
 import functools
 import signal
 import threading
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated, Any, TypeVar
@@ -72,9 +73,27 @@ def parse_until(text: str) -> float:
                 when += dt.timedelta(days=1)
         else:
             when = dt.datetime.fromisoformat(text)
-        return when.timestamp()
     except ValueError:
         raise ImitateError(f"--until must be HH:MM or an ISO date and time, got {text!r}") from None
+    if when.timestamp() <= time.time():
+        raise ImitateError(f"--until {text} is in the past; give a later date and time")
+    return when.timestamp()
+
+
+def describe_until(stop_at: float, now: float | None = None) -> str:
+    """One line saying when ``--until`` falls, with its day and the time left.
+
+    An HH:MM that has already passed means tomorrow; naming the day shows it at once.
+    """
+    import datetime as dt
+
+    now_dt = dt.datetime.fromtimestamp(time.time() if now is None else now)
+    when = dt.datetime.fromtimestamp(stop_at)
+    days = (when.date() - now_dt.date()).days
+    day = {0: "today", 1: "tomorrow"}.get(days, f"in {days} days")
+    left = max(0, int(stop_at - now_dt.timestamp()))
+    return (f"--until {when:%Y-%m-%d %H:%M} ({day}, {left // 3600}h{left % 3600 // 60:02d}m "
+            "from now)")  # fmt: skip
 
 
 TensorBoardOpt = Annotated[

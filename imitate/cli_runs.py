@@ -17,6 +17,7 @@ from imitate.cli_common import (
     TaskArg,
     TensorBoardOpt,
     clean_errors,
+    describe_until,
     parse_sizes,
     parse_until,
     positive,
@@ -122,6 +123,8 @@ def run_all_cmd(
     stop_at = parse_until(until) if until is not None else None
     if fill and stop_at is None:
         raise ImitateError("--fill needs --until (the time at which the started runs stop)")
+    if stop_at is not None:
+        typer.echo(describe_until(stop_at))
     if dry_run:
         rows = sweep.dry_run(jobs_grid, results, preset)
         typer.echo(f"{'task':12} {'algo':14} {'done':>5} {'stale':>6} {'pending':>8} {'failed':>7} "

@@ -11,6 +11,7 @@ from typer.testing import CliRunner
 
 from imitate import imitation, sweep
 from imitate.cli import app
+from imitate.cli_common import describe_until, parse_until
 from imitate.harness import BUDGET_KEYS, RunStopped
 from imitate.runs import ImitateError, file_sha256
 from imitate.tasks import ALGO_VERSIONS, TASKS
@@ -184,3 +185,30 @@ def test_bad_until_is_one_line(cartpole_results, bad):
     assert result.exit_code == 1 and "Traceback" not in result.output
     assert result.output.strip().splitlines() == [
         f"error: --until must be HH:MM or an ISO date and time, got {bad!r}"]  # fmt: skip
+
+
+def test_until_in_the_past_is_refused_in_one_line(cartpole_results):
+    # An ISO time already past would start nothing and stop everything at once: refused.
+    past = (datetime.now() - timedelta(minutes=5)).strftime("%Y-%m-%dT%H:%M")
+    result = CliRunner().invoke(app, ["run-all", "--until", past, "--results",
+                                      str(cartpole_results)])  # fmt: skip
+    assert result.exit_code == 1 and "Traceback" not in result.output
+    assert result.output.strip().splitlines() == [
+        f"error: --until {past} is in the past; give a later date and time"]  # fmt: skip
+
+
+def test_until_is_announced_with_its_day():
+    # An HH:MM already past means tomorrow (session 8 started a sweep that way by mistake), so
+    # run-all's first line names the day and the time left.
+    now = datetime(2026, 12, 15, 13, 30).timestamp()
+    later = datetime(2026, 12, 15, 16, 0).timestamp()
+    assert describe_until(later, now) == "--until 2026-12-15 16:00 (today, 2h30m from now)"
+    tomorrow = datetime(2026, 12, 16, 13, 5).timestamp()
+    assert describe_until(tomorrow, now) == "--until 2026-12-16 13:05 (tomorrow, 23h35m from now)"
+    assert describe_until(datetime(2026, 12, 18, 13, 30).timestamp(), now).startswith(
+        "--until 2026-12-18 13:30 (in 3 days, 72h00m"
+    )
+    # and parse_until's HH:MM lands within the next 24 hours, never in the past
+    stop = parse_until((datetime.now() - timedelta(minutes=1)).strftime("%H:%M"))
+    assert 0 < stop - datetime.now().timestamp() <= 24 * 3600
+    assert "(tomorrow," in describe_until(stop) or "(today," in describe_until(stop)
