@@ -166,8 +166,11 @@ def git_revision() -> str:
 
 
 def package_versions() -> dict[str, str]:
-    """Versions of Python and of the packages that change numbers."""
+    """Versions of Python, of the packages that change numbers, and the CPU (which can too)."""
     out = {"python": platform.python_version(), "platform": platform.platform()}
+    cpu = cpu_model()
+    if cpu:
+        out["cpu"] = cpu
     for name in ("imitate", "torch", "numpy", "gymnasium", "mujoco", "envpool"):
         try:
             out[name] = importlib.metadata.version(name)

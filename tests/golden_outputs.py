@@ -2,8 +2,10 @@
 
 ``python tests/golden_outputs.py --record`` writes ``tests/data/golden.json``: the sha256 of
 ``progress.csv`` and ``eval.json`` of every run below, and the machine they were made on.
-``test_golden_outputs`` reruns them and compares.  A refactor must change none of them; a
-fidelity fix that does bumps the algorithm's ``algo_version`` and re-records, saying why.
+``test_golden_outputs`` reruns them and compares, on the machines listed there.  A refactor must
+change none of them; a fidelity fix that does bumps the algorithm's ``algo_version`` and
+re-records, saying why.  ``--verify`` reruns them on this machine and, where every digest
+matches, adds the machine to the list (exit 1 and the differing names otherwise).
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ import platform
 import shutil
 import sys
 import tempfile
+from importlib.metadata import version
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
@@ -29,8 +32,16 @@ def machine() -> dict[str, str]:
     from imitate.runs import cpu_model
 
     cpu = cpu_model() or "unknown"
+    # MuJoCo 4.1.0 changes the locomotion tasks' bytes against 4.0.1 (session 10), so the
+    # simulator and its wrapper are part of the machine
     return {"cpu": cpu, "machine": platform.machine(), "python": platform.python_version(),
-            "torch": torch.__version__, "numpy": numpy.__version__}  # fmt: skip
+            "torch": torch.__version__, "numpy": numpy.__version__,
+            "mujoco": version("mujoco"), "gymnasium": version("gymnasium")}  # fmt: skip
+
+
+def machines(golden: dict) -> list[dict[str, str]]:
+    """The machines a golden record holds (older records name one, as ``machine``)."""
+    return golden.get("machines") or [golden["machine"]]
 
 
 def _digest(path: Path) -> str:
@@ -68,13 +79,25 @@ def produce(root: Path) -> dict[str, str]:
 
 
 def main() -> None:
-    """``--record``: write ``tests/data/golden.json`` from this checkout."""
-    if "--record" not in sys.argv:
-        raise SystemExit("usage: python tests/golden_outputs.py --record")
+    """``--record``: write ``tests/data/golden.json``; ``--verify``: check this machine, add it."""
+    if "--record" not in sys.argv and "--verify" not in sys.argv:
+        raise SystemExit("usage: python tests/golden_outputs.py --record | --verify")
     with tempfile.TemporaryDirectory() as tmp:
         digests = produce(Path(tmp))
-    GOLDEN.write_text(json.dumps({"machine": machine(), "digests": digests}, indent=2) + "\n")
-    print(f"{len(digests)} digests -> {GOLDEN}")
+    if "--record" in sys.argv:
+        record = {"machines": [machine()], "digests": digests}
+        GOLDEN.write_text(json.dumps(record, indent=2) + "\n")
+        print(f"{len(digests)} digests -> {GOLDEN}")
+        return
+    golden = json.loads(GOLDEN.read_text())
+    changed = [k for k in digests if digests[k] != golden["digests"].get(k)]
+    if changed or digests.keys() != golden["digests"].keys():
+        raise SystemExit(f"{len(changed)} of {len(digests)} outputs differ here: {changed}")
+    known = machines(golden)
+    if machine() not in known:
+        golden = {"machines": [*known, machine()], "digests": golden["digests"]}
+        GOLDEN.write_text(json.dumps(golden, indent=2) + "\n")
+    print(f"all {len(digests)} digests match on {machine()}")
 
 
 if __name__ == "__main__":

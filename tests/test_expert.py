@@ -177,13 +177,51 @@ def test_a_run_resumed_at_another_revision_records_both(tmp_path, monkeypatch):
     train_expert(task, tmp_path, seed=1, iterations=2, batch_size=500)
     out = tmp_path / "experts/cartpole"
     assert json.loads((out / "config.json").read_text())["trained_by"] == [
-        {"git_revision": "aaa", "from_iteration": 0}
+        {"git_revision": "aaa", "from_iteration": 0, "versions": {}}
     ]
     monkeypatch.setattr(expert, "provenance", lambda: {"git_revision": "bbb", "versions": {}})
     train_expert(task, tmp_path, seed=1, iterations=3, batch_size=500)  # resumes at 2
     config = json.loads((out / "config.json").read_text())
     assert config["git_revision"] == "bbb"
     assert config["trained_by"] == [
-        {"git_revision": "aaa", "from_iteration": 0},
-        {"git_revision": "bbb", "from_iteration": 2},
+        {"git_revision": "aaa", "from_iteration": 0, "versions": {}},
+        {"git_revision": "bbb", "from_iteration": 2, "versions": {}},
     ]
+
+
+def test_a_run_resumed_under_other_versions_records_them_and_warns(tmp_path, monkeypatch, capsys):
+    import imitate.harness as harness
+
+    task = TASKS["cartpole"]
+    old = {"torch": "2.13.0+cpu", "mujoco": "4.0.1", "cpu": "Xeon", "platform": "Linux-6.1"}
+    new = {**old, "mujoco": "4.1.0", "platform": "Linux-6.18"}
+    monkeypatch.setattr(harness, "provenance", lambda: {"git_revision": "aaa", "versions": old})
+    train_expert(task, tmp_path, seed=1, iterations=2, batch_size=500)
+    # the same versions but another kernel: not a new entry, no warning
+    kernel = {**old, "platform": "Linux-6.18"}
+    monkeypatch.setattr(harness, "provenance", lambda: {"git_revision": "aaa", "versions": kernel})
+    train_expert(task, tmp_path, seed=1, iterations=3, batch_size=500)
+    assert "warning" not in capsys.readouterr().err
+    monkeypatch.setattr(harness, "provenance", lambda: {"git_revision": "aaa", "versions": new})
+    train_expert(task, tmp_path, seed=1, iterations=4, batch_size=500)  # resumes at 3
+    err = capsys.readouterr().err
+    assert "resumes at iteration 3 under other versions (mujoco 4.0.1 -> 4.1.0)" in err
+    config = json.loads((tmp_path / "experts/cartpole/config.json").read_text())
+    assert config["trained_by"] == [
+        {"git_revision": "aaa", "from_iteration": 0, "versions": old},
+        {"git_revision": "aaa", "from_iteration": 3, "versions": new},
+    ]
+
+
+def test_an_entry_from_before_versions_per_entry_takes_the_configs(tmp_path):
+    from imitate.harness import _trained_by
+    from imitate.runs import write_json
+
+    cfg = tmp_path / "config.json"
+    v = {"mujoco": "4.0.1"}
+    write_json(cfg, {"git_revision": "aaa", "versions": v,
+                     "trained_by": [{"git_revision": "aaa", "from_iteration": 0}]})  # fmt: skip
+    same = _trained_by(cfg, {"git_revision": "aaa", "versions": v}, 5)
+    assert same == [{"git_revision": "aaa", "from_iteration": 0, "versions": v}]
+    other = _trained_by(cfg, {"git_revision": "aaa", "versions": {"mujoco": "4.1.0"}}, 5)
+    assert [t["from_iteration"] for t in other] == [0, 5]

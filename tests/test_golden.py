@@ -3,14 +3,14 @@
 import json
 
 import pytest
-from golden_outputs import GOLDEN, machine, produce
+from golden_outputs import GOLDEN, machine, machines, produce
 
 
 @pytest.mark.slow
 def test_golden_outputs(tmp_path):
     golden = json.loads(GOLDEN.read_text())
-    if golden["machine"] != machine():
-        pytest.skip(f"golden outputs were recorded on {golden['machine']}, not {machine()}")
+    if machine() not in machines(golden):
+        pytest.skip(f"golden outputs were recorded on {machines(golden)}, not {machine()}")
     got = produce(tmp_path)
     assert got.keys() == golden["digests"].keys()
     changed = [k for k in got if got[k] != golden["digests"][k]]

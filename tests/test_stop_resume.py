@@ -212,3 +212,22 @@ def test_until_is_announced_with_its_day():
     stop = parse_until((datetime.now() - timedelta(minutes=1)).strftime("%H:%M"))
     assert 0 < stop - datetime.now().timestamp() <= 24 * 3600
     assert "(tomorrow," in describe_until(stop) or "(today," in describe_until(stop)
+
+
+def test_no_finished_run_keeps_its_checkpoint_in_git():
+    # issue 14: a run's checkpoint leaves git once its eval.json exists (in-flight ones stay)
+    import subprocess
+    from pathlib import Path
+
+    repo = Path(__file__).resolve().parent.parent
+    try:
+        tracked = subprocess.run(
+            ["git", "ls-files", "results/runs"], cwd=repo, capture_output=True, text=True
+        ).stdout.split()
+    except OSError:
+        pytest.skip("no git")
+    if not tracked:
+        pytest.skip("not a git checkout")
+    checkpoints = {Path(p).parent for p in tracked if p.endswith("/checkpoint.pt")}
+    finished = {Path(p).parent for p in tracked if p.endswith("/eval.json")}
+    assert not sorted(checkpoints & finished), "finished runs with a committed checkpoint"
