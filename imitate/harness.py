@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import io
 import pickle
-import sys
 import time
 import zipfile
 from collections.abc import Callable
@@ -23,6 +22,7 @@ import torch
 
 from imitate.config import SamplerConfig, TRPOConfig, split_sampler, to_dict, with_trpo_defaults
 from imitate.display import ProgressDisplay
+from imitate.lineage import trained_by, warn_if_versions_changed
 from imitate.nets import Policy, make_policy, policy_spec
 from imitate.rollout import SamplerProtocol, evaluate
 from imitate.runs import (
@@ -192,8 +192,8 @@ def run_trpo(
             rows, timing = _resume(ckpt_path, state, cfg, sampling, seed)
         eval_path.unlink(missing_ok=True)
         prov = provenance()
-        prov["trained_by"] = _trained_by(out / "config.json", prov, len(rows))
-        _warn_if_versions_changed(prov["trained_by"], title)
+        prov["trained_by"] = trained_by(out / "config.json", prov, len(rows))
+        warn_if_versions_changed(prov["trained_by"], title)
         write_json(out / "config.json", {**config, **prov})
         progress, timing_log = (
             CSVLog(out / "progress.csv", rows),
@@ -270,62 +270,6 @@ def _check_checkpoint_is_this_run(config_path: Path, config: dict[str, Any], ckp
             f"{ckpt} belongs to another experiment (an older algorithm version, another "
             "dataset or another config); rerun with --force to start over"
         )
-
-
-def _trained_by(config_path: Path, prov: dict[str, Any], iteration: int) -> list[dict[str, Any]]:
-    """Which revisions and package versions trained this run, from which iteration.
-
-    A resumed run has several entries: a new one wherever the git revision or the numeric
-    packages (``versions``: torch, numpy, MuJoCo, the CPU, ...) changed, because either can
-    change the numbers.  Entries written before versions were recorded per entry take the
-    ``versions`` of the ``config.json`` they were read from (its last writer's).
-    """
-    revision, versions = prov["git_revision"], prov.get("versions", {})
-    history: list[dict[str, Any]] = []
-    if iteration > 0 and config_path.exists():
-        try:
-            prev = read_json(config_path)
-        except ImitateError:
-            prev = {}
-        first = {"git_revision": prev.get("git_revision"), "from_iteration": 0}
-        history = [dict(h) for h in prev.get("trained_by") or [first]]
-        history = [h for h in history if h["from_iteration"] < iteration]
-        if history and "versions" not in history[-1] and "versions" in prev:
-            history[-1]["versions"] = prev["versions"]
-    entry = {"git_revision": revision, "from_iteration": iteration, "versions": versions}
-    last = history[-1] if history else None
-    if last is None or last["git_revision"] != revision or _numeric(last) != _numeric(entry):
-        history.append(entry)
-    return history
-
-
-# what changes numbers; ``platform`` (the kernel's name) and ``imitate`` (always 0.1.0) do not
-_NUMERIC = ("python", "cpu", "torch", "numpy", "gymnasium", "mujoco", "envpool")
-
-
-def _numeric(entry: dict[str, Any]) -> dict[str, str] | None:
-    """The number-changing part of a ``trained_by`` entry's versions (None: not recorded)."""
-    v = entry.get("versions")
-    return None if v is None else {k: v[k] for k in _NUMERIC if k in v}
-
-
-def _warn_if_versions_changed(history: list[dict[str, Any]], title: str) -> None:
-    """Say so when a run resumes under other package versions: it is no longer bit-identical."""
-    if len(history) < 2:
-        return
-    before, now = _numeric(history[-2]), _numeric(history[-1])
-    if before is None or now is None or before == now:
-        return
-    changed = [
-        f"{k} {before.get(k, '-')} -> {now.get(k, '-')}"
-        for k in _NUMERIC
-        if before.get(k) != now.get(k)
-    ]
-    print(
-        f"warning: {title} resumes at iteration {history[-1]['from_iteration']} under other "
-        f"versions ({', '.join(changed)}); it will not match an uninterrupted run bit for bit",
-        file=sys.stderr,
-    )
 
 
 def _save_checkpoint(

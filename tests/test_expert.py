@@ -214,14 +214,14 @@ def test_a_run_resumed_under_other_versions_records_them_and_warns(tmp_path, mon
 
 
 def test_an_entry_from_before_versions_per_entry_takes_the_configs(tmp_path):
-    from imitate.harness import _trained_by
+    from imitate.lineage import trained_by
     from imitate.runs import write_json
 
     cfg = tmp_path / "config.json"
     v = {"mujoco": "4.0.1"}
     write_json(cfg, {"git_revision": "aaa", "versions": v,
                      "trained_by": [{"git_revision": "aaa", "from_iteration": 0}]})  # fmt: skip
-    same = _trained_by(cfg, {"git_revision": "aaa", "versions": v}, 5)
+    same = trained_by(cfg, {"git_revision": "aaa", "versions": v}, 5)
     assert same == [{"git_revision": "aaa", "from_iteration": 0, "versions": v}]
-    other = _trained_by(cfg, {"git_revision": "aaa", "versions": {"mujoco": "4.1.0"}}, 5)
+    other = trained_by(cfg, {"git_revision": "aaa", "versions": {"mujoco": "4.1.0"}}, 5)
     assert [t["from_iteration"] for t in other] == [0, 5]

@@ -21,7 +21,18 @@ ALLOWED = {
     "trpo": {"rollout", "nets", "config", "trpo_math"},
     "bc": {"nets"},
     "display": set(),
-    "harness": {"config", "display", "nets", "rollout", "runs", "samplers", "tasks", "trpo"},
+    "lineage": {"runs"},
+    "harness": {
+        "config",
+        "display",
+        "lineage",
+        "nets",
+        "rollout",
+        "runs",
+        "samplers",
+        "tasks",
+        "trpo",
+    },  # fmt: skip
     "expert": {"config", "costs", "harness", "nets", "samplers", "runs", "tasks", "trpo"},
     "demos": {"harness", "rollout", "runs", "samplers", "tasks"},
     "imitation": {

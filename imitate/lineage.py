@@ -1,0 +1,70 @@
+"""Lineage of a run: which git revisions and package versions trained it, from which iteration.
+
+A run stopped at a session's end resumes in the next, perhaps at another revision or on
+another machine; ``config.json``'s ``trained_by`` keeps every such stretch, because either
+can change the numbers (README, "Stopping at a fixed time, and resuming").
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Any
+
+from imitate.runs import ImitateError, read_json
+
+
+def trained_by(config_path: Path, prov: dict[str, Any], iteration: int) -> list[dict[str, Any]]:
+    """Which revisions and package versions trained this run, from which iteration.
+
+    A resumed run has several entries: a new one wherever the git revision or the numeric
+    packages (``versions``: torch, numpy, MuJoCo, the CPU, ...) changed, because either can
+    change the numbers.  Entries written before versions were recorded per entry take the
+    ``versions`` of the ``config.json`` they were read from (its last writer's).
+    """
+    revision, versions = prov["git_revision"], prov.get("versions", {})
+    history: list[dict[str, Any]] = []
+    if iteration > 0 and config_path.exists():
+        try:
+            prev = read_json(config_path)
+        except ImitateError:
+            prev = {}
+        first = {"git_revision": prev.get("git_revision"), "from_iteration": 0}
+        history = [dict(h) for h in prev.get("trained_by") or [first]]
+        history = [h for h in history if h["from_iteration"] < iteration]
+        if history and "versions" not in history[-1] and "versions" in prev:
+            history[-1]["versions"] = prev["versions"]
+    entry = {"git_revision": revision, "from_iteration": iteration, "versions": versions}
+    last = history[-1] if history else None
+    if last is None or last["git_revision"] != revision or _numeric(last) != _numeric(entry):
+        history.append(entry)
+    return history
+
+
+# what changes numbers; ``platform`` (the kernel's name) and ``imitate`` (always 0.1.0) do not
+_NUMERIC = ("python", "cpu", "torch", "numpy", "gymnasium", "mujoco", "envpool")
+
+
+def _numeric(entry: dict[str, Any]) -> dict[str, str] | None:
+    """The number-changing part of a ``trained_by`` entry's versions (None: not recorded)."""
+    v = entry.get("versions")
+    return None if v is None else {k: v[k] for k in _NUMERIC if k in v}
+
+
+def warn_if_versions_changed(history: list[dict[str, Any]], title: str) -> None:
+    """Say so when a run resumes under other package versions: it is no longer bit-identical."""
+    if len(history) < 2:
+        return
+    before, now = _numeric(history[-2]), _numeric(history[-1])
+    if before is None or now is None or before == now:
+        return
+    changed = [
+        f"{k} {before.get(k, '-')} -> {now.get(k, '-')}"
+        for k in _NUMERIC
+        if before.get(k) != now.get(k)
+    ]
+    print(
+        f"warning: {title} resumes at iteration {history[-1]['from_iteration']} under other "
+        f"versions ({', '.join(changed)}); it will not match an uninterrupted run bit for bit",
+        file=sys.stderr,
+    )
