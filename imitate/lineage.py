@@ -36,7 +36,7 @@ def trained_by(config_path: Path, prov: dict[str, Any], iteration: int) -> list[
             history[-1]["versions"] = prev["versions"]
     entry = {"git_revision": revision, "from_iteration": iteration, "versions": versions}
     last = history[-1] if history else None
-    if last is None or last["git_revision"] != revision or _numeric(last) != _numeric(entry):
+    if last is None or last["git_revision"] != revision or _changed(last, entry):
         history.append(entry)
     return history
 
@@ -51,18 +51,25 @@ def _numeric(entry: dict[str, Any]) -> dict[str, str] | None:
     return None if v is None else {k: v[k] for k in _NUMERIC if k in v}
 
 
+def _changed(before: dict[str, Any], now: dict[str, Any]) -> list[str]:
+    """The numeric versions recorded in both entries that differ, as ``name old -> new``.
+
+    A version one entry did not record (the CPU, before runs recorded it) is unknown, not a
+    change: a warning must name a difference that was measured.
+    """
+    a, b = _numeric(before), _numeric(now)
+    if a is None or b is None:
+        return []
+    return [f"{k} {a[k]} -> {b[k]}" for k in _NUMERIC if k in a and k in b and a[k] != b[k]]
+
+
 def warn_if_versions_changed(history: list[dict[str, Any]], title: str) -> None:
     """Say so when a run resumes under other package versions: it is no longer bit-identical."""
     if len(history) < 2:
         return
-    before, now = _numeric(history[-2]), _numeric(history[-1])
-    if before is None or now is None or before == now:
+    changed = _changed(history[-2], history[-1])
+    if not changed:
         return
-    changed = [
-        f"{k} {before.get(k, '-')} -> {now.get(k, '-')}"
-        for k in _NUMERIC
-        if before.get(k) != now.get(k)
-    ]
     print(
         f"warning: {title} resumes at iteration {history[-1]['from_iteration']} under other "
         f"versions ({', '.join(changed)}); it will not match an uninterrupted run bit for bit",

@@ -16,7 +16,6 @@ import platform
 import shutil
 import sys
 import tempfile
-from importlib.metadata import version
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
@@ -26,17 +25,13 @@ ALGOS = ("bc", "fem", "gtal", "gail")
 
 def machine() -> dict[str, str]:
     """What the bytes depend on besides the code: CPU, Python and the numeric packages."""
-    import numpy
-    import torch
+    from imitate.runs import package_versions
 
-    from imitate.runs import cpu_model
-
-    cpu = cpu_model() or "unknown"
+    v = package_versions()
     # MuJoCo 4.1.0 changes the locomotion tasks' bytes against 4.0.1 (session 10), so the
     # simulator and its wrapper are part of the machine
-    return {"cpu": cpu, "machine": platform.machine(), "python": platform.python_version(),
-            "torch": torch.__version__, "numpy": numpy.__version__,
-            "mujoco": version("mujoco"), "gymnasium": version("gymnasium")}  # fmt: skip
+    out = {"cpu": v.get("cpu", "unknown"), "machine": platform.machine()}
+    return out | {k: v[k] for k in ("python", "torch", "numpy", "mujoco", "gymnasium")}
 
 
 def machines(golden: dict) -> list[dict[str, str]]:

@@ -225,3 +225,18 @@ def test_an_entry_from_before_versions_per_entry_takes_the_configs(tmp_path):
     assert same == [{"git_revision": "aaa", "from_iteration": 0, "versions": v}]
     other = trained_by(cfg, {"git_revision": "aaa", "versions": {"mujoco": "4.1.0"}}, 5)
     assert [t["from_iteration"] for t in other] == [0, 5]
+
+
+def test_a_version_the_earlier_stretch_did_not_record_is_not_a_change(capsys):
+    from imitate.lineage import warn_if_versions_changed
+
+    # runs started before the CPU was recorded: their first stretch has no "cpu"
+    before = {"git_revision": "aaa", "from_iteration": 0, "versions": {"mujoco": "4.0.1"}}
+    now = {"mujoco": "4.0.1", "cpu": "Xeon"}
+    warn_if_versions_changed([before, {"from_iteration": 70, "versions": now}], "gail hopper")
+    assert capsys.readouterr().err == ""
+    # ...but a recorded difference beside it still is one
+    moved = {"from_iteration": 70, "versions": {**now, "mujoco": "4.1.0"}}
+    warn_if_versions_changed([before, moved], "gail hopper")
+    err = capsys.readouterr().err
+    assert "(mujoco 4.0.1 -> 4.1.0)" in err and "cpu" not in err
