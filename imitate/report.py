@@ -25,7 +25,7 @@ from imitate.runs import (
     atomic_write_bytes,
     git_revision,
 )
-from imitate.study import ORDERING_ROOT, ordering_study
+from imitate.study import ORDERING_ROOT, entropy_test, ordering_study
 from imitate.tables import (
     Collected,
     collect,
@@ -100,6 +100,8 @@ def write_report(results: Path, out: Path | None = None, root: str = "runs") -> 
     atomic_write_bytes(out / "table3.csv", t3.to_csv(index=False).encode())
     md3 = write_table(out, "table3_layout", table3_wide(t3[t3.task != "reacher"]))
     md3r = write_table(out, "table3_reacher", table3_wide(t3[t3.task == "reacher"]))
+    ent = entropy_test(runs)
+    md_ent = write_table(out, "reacher_entropy_test", ent) if len(ent) else ""
     atomic_write_bytes(out / "runs.csv",
                        everything.drop(columns=["path"]).to_csv(index=False).encode())  # fmt: skip
     start = collect(results / ORDERING_ROOT).runs
@@ -160,6 +162,20 @@ def write_report(results: Path, out: Path | None = None, root: str = "runs") -> 
         "",
         md3r,
         "",
+        *(
+            [
+                "The paper's test of the causal-entropy term (its section 6; SPEC.md section "
+                "4): a one-sided Wilcoxon rank-sum test over the runs' means of whether GAIL at "
+                "λ scores higher than at λ = 0 (p exact over every split of the runs; ties at "
+                "their mean rank). The paper reports λ = 1e-3 beating λ = 0 at 4 trajectories, "
+                "p < .05:",
+                "",
+                md_ent,
+                "",
+            ]
+            if md_ent
+            else []
+        ),
         *(
             [
                 "## Not in the paper: how much of the small-data cells the dataset order explains",

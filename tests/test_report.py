@@ -1,6 +1,7 @@
 """imitate report: the paper's numbers as data, Table 3 cells by hand, robustness, no torch."""
 
 import json
+import math
 import subprocess
 import sys
 from pathlib import Path
@@ -379,3 +380,57 @@ def test_figure_points_are_scaled_with_table3s_population_std():
     assert pts.loc[4, "mean"] == pytest.approx(0.7) and pts.loc[4, "count"] == 3
     assert pts.loc[4, "std"] == pytest.approx(np.std([0.5, 0.7, 0.9]))  # ddof 0, as Table 3
     assert (pts.loc[11, "mean"], pts.loc[11, "std"], pts.loc[11, "count"]) == (0.4, 0.0, 1)
+
+
+def test_rank_sum_exact_p_values_by_hand():
+    from imitate.study import rank_sum_greater
+
+    # every x above every y: W = 4 + 5 + 6, and 1 of the C(6, 3) = 20 splits reaches it
+    assert rank_sum_greater([4.0, 5.0, 6.0], [1.0, 2.0, 3.0]) == (15.0, 0.05)
+    # 7 runs against 7, all above: 1 / C(14, 7) = 1 / 3432, the smallest p the paper's
+    # Reacher cells allow
+    w, p = rank_sum_greater([float(v) for v in range(8, 15)], [float(v) for v in range(1, 8)])
+    assert w == sum(range(8, 15)) and p == pytest.approx(1 / 3432)
+    # ties take their mean rank: ranks 1.5, 1.5, 3.5, 3.5; the 6 splits' sums are
+    # 3, 5, 5, 5, 5, 7, so W = 5 is reached by 5 of 6
+    assert rank_sum_greater([1.0, 2.0], [1.0, 2.0]) == (5.0, pytest.approx(5 / 6))
+    # all below: every split reaches W, p = 1
+    assert rank_sum_greater([1.0, 2.0], [3.0, 4.0])[1] == 1.0
+
+
+def test_rank_sum_normal_approximation_beyond_the_exact_limit():
+    from imitate.study import rank_sum_greater
+
+    # 25 + 25 runs: C(50, 25) splits, too many to count. No ties: W = 25 x 26 / 2 + 25^2 when
+    # all x exceed all y, the mean is 25 x 51 / 2 = 637.5, the variance 25 x 25 x 51 / 12.
+    x, y = [float(v) for v in range(26, 51)], [float(v) for v in range(1, 26)]
+    w, p = rank_sum_greater(x, y)
+    z = (w - 637.5 - 0.5) / np.sqrt(25 * 25 * 51 / 12)
+    assert w == 950.0 and p == pytest.approx(0.5 * math.erfc(z / np.sqrt(2)))
+    assert rank_sum_greater(y, x)[1] == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("x,y", [([], [1.0]), ([1.0], []), ([np.nan], [1.0]), ([1.0], [np.inf])])
+def test_rank_sum_bad_input(x, y):
+    from imitate.study import rank_sum_greater
+
+    with pytest.raises(ValueError, match="rank-sum test needs"):
+        rank_sum_greater(x, y)
+
+
+def test_causal_entropy_test_in_the_report(tmp_path):
+    # GIVEN 3 GAIL Reacher runs at k=4 for lambda = 0 and 3 for lambda = 1e-3 that all score
+    # higher, and lambda = 1e-2 runs at k=11 with no lambda = 0 runs to compare with
+    for seed, (base, reg) in enumerate(((-40.0, -10.0), (-50.0, -12.0), (-45.0, -11.0))):
+        _run(tmp_path, "reacher", "gail", 4, seed, [base], iterations=201, batch=50000)
+        _run(tmp_path, "reacher", "gail", 4, seed, [reg], lam=1e-3, iterations=201, batch=50000)
+    _run(tmp_path, "reacher", "gail", 11, 0, [-6.0], lam=1e-2, iterations=201, batch=50000)
+    report.write_report(tmp_path)
+    t = pd.read_csv(tmp_path / "report/reacher_entropy_test.csv")
+    # THEN one row, k=4 lambda=1e-3: ranks 4, 5, 6 of 6, p = 1 / C(6, 3)
+    assert len(t) == 1
+    row = t.iloc[0]
+    assert (row["dataset size"], row["runs (λ)"], row["runs (λ=0)"]) == (4, 3, 3)
+    assert row["rank sum W"] == 15 and row["p (λ beats λ=0)"] == 0.05
+    assert (row["median (λ)"], row["median (λ=0)"], row["paper"]) == (-11.0, -45.0, "p < .05")
+    assert "one-sided Wilcoxon rank-sum" in (tmp_path / "report/README.md").read_text()
