@@ -18,8 +18,9 @@ def cost_table(results: Path, runs: pd.DataFrame) -> pd.DataFrame:
 
     One row per task and algorithm of the paper grid (and per expert): the runs measured at the
     paper's budget, their mean training seconds and env steps per second (one core each), the
-    grid's number of runs, and the projected core-hours (runs x mean seconds).  Blocks with no
-    measured run say "not measured" rather than borrow another task's rate.
+    grid's number of runs, the core-hours the measured runs took, and the projected core-hours
+    of the whole block (grid runs x mean seconds).  Blocks with no measured run say "not
+    measured" rather than borrow another task's rate.
     """
     rows: list[dict[str, Any]] = []
 
@@ -28,9 +29,13 @@ def cost_table(results: Path, runs: pd.DataFrame) -> pd.DataFrame:
         mean = float(secs.mean()) if n else float("nan")
         rate = float(steps.sum() / secs.sum()) if n and secs.sum() > 0 else float("nan")
         na = "not measured"
+        # runs of one block differ up to 3x across the machines sessions got (session 10), so
+        # the range shows how far the mean can be trusted for a projection
         rows.append({"task": task, "run": what, "runs_measured": n, "grid_runs": n_grid,
                      "mean_s_per_run": round(mean, 1) if n else na,
+                     "range_s_per_run": f"{secs.min():.0f}-{secs.max():.0f}" if n else "",
                      "env_steps_per_s": round(rate) if rate > 0 else "",
+                     "measured_core_h": round(float(secs.sum()) / 3600, 2),
                      "block_core_h": round(n_grid * mean / 3600, 2) if n else na})  # fmt: skip
 
     for name, t in TASKS.items():

@@ -220,9 +220,10 @@ def write_report(results: Path, out: Path | None = None, root: str = "runs") -> 
         "",
         "## Compute: measured time per run, and the paper blocks at that rate",
         "",
-        "Training seconds on one core per run at the paper's budget (the machine of the runs; "
-        "see `results/benchmarks/`), and the core-hours a whole `run-all --preset paper` block "
-        "of that task and algorithm takes at that rate.",
+        "Training seconds on one core per run at the paper's budget (the machines of the runs, "
+        "which differ up to 3x: hence the range; see `results/benchmarks/`), the core-hours the "
+        "measured runs took, and the core-hours a whole `run-all --preset paper` block of that "
+        "task and algorithm takes at the mean rate.",
         "",
         md_cost,
         "",

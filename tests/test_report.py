@@ -234,7 +234,10 @@ def test_cost_table_projects_each_paper_block_from_measured_runs(tmp_path):
     # 28 runs in the paper grid (4 sizes x 7 seeds) at a mean of 50 s: 28 x 50 / 3600 core-hours
     assert (gail.runs_measured, gail.grid_runs, gail.mean_s_per_run) == (2, 28, 50.0)
     assert gail.env_steps_per_s == 30_000 and gail.block_core_h == round(28 * 50 / 3600, 2)
+    # what the two measured runs took, and their spread
+    assert gail.measured_core_h == round(100 / 3600, 2) and gail.range_s_per_run == "40-60"
     assert cost.loc[("cartpole", "FEM")].block_core_h == "not measured"
+    assert cost.loc[("cartpole", "FEM")].measured_core_h == 0.0
     assert cost.loc[("cartpole", "expert")].env_steps_per_s == 50_000
     assert cost.loc[("humanoid", "GAIL")].grid_runs == 3
 
