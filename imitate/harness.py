@@ -193,7 +193,7 @@ def run_trpo(
         eval_path.unlink(missing_ok=True)
         prov = provenance()
         prov["trained_by"] = trained_by(out / "config.json", prov, len(rows))
-        warn_if_versions_changed(prov["trained_by"], title)
+        warn_if_versions_changed(prov["trained_by"], title, len(rows))
         write_json(out / "config.json", {**config, **prov})
         progress, timing_log = (
             CSVLog(out / "progress.csv", rows),

@@ -63,9 +63,15 @@ def _changed(before: dict[str, Any], now: dict[str, Any]) -> list[str]:
     return [f"{k} {a[k]} -> {b[k]}" for k in _NUMERIC if k in a and k in b and a[k] != b[k]]
 
 
-def warn_if_versions_changed(history: list[dict[str, Any]], title: str) -> None:
-    """Say so when a run resumes under other package versions: it is no longer bit-identical."""
-    if len(history) < 2:
+def warn_if_versions_changed(
+    history: list[dict[str, Any]], title: str, iteration: int | None = None
+) -> None:
+    """Say so when a run resumes under other package versions: it is no longer bit-identical.
+
+    With ``iteration`` (where this resume starts), only a change made now is reported, not
+    one an earlier resume already reported.
+    """
+    if len(history) < 2 or (iteration is not None and history[-1]["from_iteration"] != iteration):
         return
     changed = _changed(history[-2], history[-1])
     if not changed:

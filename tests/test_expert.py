@@ -206,6 +206,9 @@ def test_a_run_resumed_under_other_versions_records_them_and_warns(tmp_path, mon
     train_expert(task, tmp_path, seed=1, iterations=4, batch_size=500)  # resumes at 3
     err = capsys.readouterr().err
     assert "resumes at iteration 3 under other versions (mujoco 4.0.1 -> 4.1.0)" in err
+    # resumed again under the new versions: that change was reported at iteration 3 already
+    train_expert(task, tmp_path, seed=1, iterations=5, batch_size=500)  # resumes at 4
+    assert "warning" not in capsys.readouterr().err
     config = json.loads((tmp_path / "experts/cartpole/config.json").read_text())
     assert config["trained_by"] == [
         {"git_revision": "aaa", "from_iteration": 0, "versions": old},
