@@ -88,3 +88,38 @@ def test_report_into_an_impossible_directory_is_one_line(tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("x")
     _fails(["report", "--results", str(tmp_path), "--out", str(blocker / "out")], "file")
+
+
+def _readme_synopses() -> dict[str, str]:
+    """The README's Commands block: each command's synopsis, continuation lines included."""
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    block = text.split("## Commands", 1)[1].split("```bash", 1)[1].split("```", 1)[0]
+    synopses: dict[str, str] = {}
+    name = None
+    for line in block.splitlines():
+        if line.startswith("imitate "):
+            name = line.split()[1]
+            synopses[name] = line
+        elif name is not None:
+            synopses[name] += " " + line
+    return synopses
+
+
+def test_readme_synopsis_names_every_option():
+    # The README's synopsis is what a user reads first; an option it omits is one they never find.
+    import typer.main
+
+    synopses = _readme_synopses()
+    group = typer.main.get_command(app)
+    for name, command in group.commands.items():
+        assert name in synopses, f"README has no synopsis for `imitate {name}`"
+        for param in command.params:
+            for opt in getattr(param, "opts", []):
+                # --results is documented once for every command, under the block.
+                if opt.startswith("--") and opt not in ("--help", "--results"):
+                    assert (
+                        opt
+                        in synopses[name].split("#")[0].replace("[", " ").replace("]", " ").split()
+                    ), f"README's `imitate {name}` synopsis omits {opt}"
