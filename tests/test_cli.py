@@ -115,11 +115,9 @@ def test_readme_synopsis_names_every_option():
     group = typer.main.get_command(app)
     for name, command in group.commands.items():
         assert name in synopses, f"README has no synopsis for `imitate {name}`"
+        words = set(synopses[name].split("#")[0].replace("[", " ").replace("]", " ").split())
         for param in command.params:
             for opt in getattr(param, "opts", []):
                 # --results is documented once for every command, under the block.
                 if opt.startswith("--") and opt not in ("--help", "--results"):
-                    assert (
-                        opt
-                        in synopses[name].split("#")[0].replace("[", " ").replace("]", " ").split()
-                    ), f"README's `imitate {name}` synopsis omits {opt}"
+                    assert opt in words, f"README's `imitate {name}` synopsis omits {opt}"
