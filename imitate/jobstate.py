@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -120,16 +121,22 @@ class Deadline:
 def estimate_seconds(job: Job, results: Path, resume: bool = True) -> float | None:
     """Seconds ``job`` still needs on one core, from what this results directory measured.
 
-    The median training time of finished runs of the same task, algorithm, weight and budget
-    (their ``wall.json``); failing that, the job's env steps at the task's expert rate
-    (``timing.csv``) plus 15% (the cost learner and the budget curve).  A run with a
-    checkpoint needs only the share of its iterations still to do (unless not ``resume``: a
-    stale run starts over).  None: nothing measured.
+    A run in flight (it has a checkpoint, and ``resume``: a stale run starts over) needs its
+    iterations still to do at the median pace of its latest ``RECENT_ITERATIONS`` (its
+    ``timing.csv``): the machine that ran them, which may be several times faster or slower
+    than the ones that ran the finished runs.  Otherwise the median
+    training time of finished runs of the same task, algorithm, weight and budget (their
+    ``wall.json``); failing that, the job's env steps at the task's expert rate
+    (``timing.csv``) plus 15% (the cost learner and the budget curve); a run with a checkpoint
+    but no timing needs the share of its iterations still to do.  None: nothing measured.
     """
     if job.kind != "run":
         return None
     iters, _ = job.budget()
     out = job.out_dir(results)
+    done = _progress_rows(out) if resume and (out / "checkpoint.pt").exists() else 0
+    if done and (pace := _recent_seconds_per_iteration(out)) is not None:
+        return pace * max(iters - done, 0)
     secs = []
     for wall in out.parent.parent.glob("trajs-*/seed-*/wall.json"):
         try:
@@ -145,8 +152,28 @@ def estimate_seconds(job: Job, results: Path, resume: bool = True) -> float | No
         est = 1.15 * job.env_steps / rate
     else:
         return None
-    done = _progress_rows(out) if resume and (out / "checkpoint.pt").exists() else 0
     return est * max(iters - done, 0) / iters
+
+
+# A run's pace is the median of its latest iterations: enough to smooth one slow iteration (a
+# budget-curve evaluation, a checkpoint write), recent enough to be the current machine's.
+RECENT_ITERATIONS = 25
+
+
+def _recent_seconds_per_iteration(out: Path) -> float | None:
+    """Median seconds (sampling plus update) of a run's latest iterations, by ``timing.csv``."""
+    try:
+        with open(out / "timing.csv") as f:
+            header, *rows = f.read().splitlines()
+        cols = header.split(",")
+        i, j = cols.index("sample_s"), cols.index("update_s")
+        secs = sorted(float((c := r.split(","))[i]) + float(c[j])
+                      for r in rows[-RECENT_ITERATIONS:])  # fmt: skip
+    except (OSError, ValueError, IndexError):
+        return None
+    if not secs or not all(math.isfinite(x) and x >= 0 for x in secs):
+        return None
+    return secs[len(secs) // 2]
 
 
 def _progress_rows(out: Path) -> int:

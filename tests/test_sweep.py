@@ -173,6 +173,20 @@ def test_dry_run_estimates_core_hours_and_counts_only_what_a_resume_still_does(
     (row,) = [r for r in sweep.dry_run([first, second], cartpole_results, "smoke")
               if r["algo"] == "gail"]  # fmt: skip
     assert (row["env_steps_left"], row["core_h_left"]) == (500, 1.0)
+    # once its iteration is timed, the run in flight goes on at its own pace (the machine that
+    # ran it), not at the finished run's: 1 iteration left at 90 s
+    (flight / "timing.csv").write_text("iter,sample_s,update_s,steps_per_s\n0,80.0,10.0,5.6\n")
+    assert sweep.estimate_seconds(second, cartpole_results) == 90.0
+    (row,) = [r for r in sweep.dry_run([first, second], cartpole_results, "smoke")
+              if r["algo"] == "gail"]  # fmt: skip
+    assert row["core_h_left"] == 90.0 / 3600
+    # a stale run starts over: it goes by the finished run, not by its old timing
+    assert sweep.estimate_seconds(second, cartpole_results, resume=False) == 7200.0
+    # an unreadable or non-finite timing is no measurement: back to the finished run's share
+    for bad in ["garbage", "iter,sample_s,update_s\n0,nan,1\n", "iter,sample_s\n0,1\n"]:
+        (flight / "timing.csv").write_text(bad)
+        assert sweep.estimate_seconds(second, cartpole_results) == 3600.0
+    (flight / "timing.csv").unlink()
     out = CliRunner().invoke(app, ["run-all", "--tasks", "cartpole", "--algos", "gail",
                                    "--preset", "smoke", "--seeds", "1", "--dry-run",
                                    "--results", str(cartpole_results)])  # fmt: skip
