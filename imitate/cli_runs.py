@@ -208,17 +208,51 @@ def in_flight_cmd(results: ResultsOpt = Path("results")) -> None:
 
 @clean_errors
 def diagnose_cmd(
-    algo: Annotated[str, typer.Argument(help="bc, fem, gtal, gail or a plug-in's name.")],
-    task: TaskArg,
-    trajectories: Annotated[int, typer.Option(help="Dataset size k (expert trajectories).")],
+    algo: Annotated[
+        str | None, typer.Argument(help="bc, fem, gtal, gail or a plug-in's name.")
+    ] = None,
+    task: Annotated[str | None, typer.Argument(help="Task name (see `imitate tasks`).")] = None,
+    trajectories: Annotated[
+        int | None, typer.Option(help="Dataset size k (expert trajectories).")
+    ] = None,
     causal_entropy: Annotated[float, typer.Option(help="Causal-entropy weight lambda.")] = 0.0,
+    all_cells: Annotated[
+        bool,
+        typer.Option("--all", help="Every Table 3 cell outside the band, into one file (--out)."),
+    ] = False,
+    out: Annotated[
+        Path | None,
+        typer.Option(help="With --all: the file to write (default RESULTS/report/diagnoses.md)."),
+    ] = None,
     results: ResultsOpt = Path("results"),
 ) -> None:
-    """What one Table 3 cell's runs did, beside the paper: for a cell outside the band."""
+    """What one Table 3 cell's runs did, beside the paper: for a cell outside the band.
+
+    ``--all`` writes the diagnosis of every cell outside the band to one Markdown file.
+    """
     from imitate.algorithms import UnknownAlgorithm, resolve
-    from imitate.diagnose import diagnose
+    from imitate.diagnose import diagnose, diagnose_all
+    from imitate.runs import atomic_write_bytes
     from imitate.tasks import get_task
 
+    if all_cells:
+        if algo is not None or task is not None or trajectories is not None:
+            raise ImitateError("--all diagnoses every cell outside the band: give it no ALGO, "
+                               "TASK or --trajectories")  # fmt: skip
+        if not (results / "runs").is_dir():
+            raise ImitateError(f"no runs under {results / 'runs'}")
+        text, n = diagnose_all(results)
+        path = out or results / "report" / "diagnoses.md"
+        if path.is_dir():
+            raise ImitateError(f"--out {path} is a directory; give a file name")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_bytes(path, text.encode())
+        typer.echo(f"{n} cell{'s' * (n != 1)} outside the paper's band, diagnosed: {path}")
+        return
+    if out is not None:
+        raise ImitateError("--out goes with --all (one cell's diagnosis is printed)")
+    if algo is None or task is None or trajectories is None:
+        raise ImitateError("give ALGO TASK --trajectories K (one cell), or --all")
     positive("--trajectories", trajectories)
     try:
         name = resolve(algo).name

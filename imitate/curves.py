@@ -28,8 +28,8 @@ def budget_curves(runs: pd.DataFrame) -> pd.DataFrame:
             p = pd.read_csv(Path(r.path) / "progress.csv")
         except (OSError, ValueError, pd.errors.ParserError):
             continue
-        if "budget_eval_mean" not in p:
-            continue  # a run made before budget curves
+        if not {"budget_eval_mean", "iter", "env_steps"} <= set(p.columns):
+            continue  # a run made before budget curves (or a progress.csv missing a column)
         p = p[p.budget_eval_mean.notna()]
         for q in p.itertuples():
             rows.append({"task": r.task, "algo": r.algo, "causal_entropy": r.causal_entropy,

@@ -134,8 +134,8 @@ def config_differences(recorded: dict[str, Any], today: dict[str, Any]) -> list[
 
 
 def _cell(results: Path, task: str, algo: str, k: int, lam: float, means: list[float],
-          stds: list[float]) -> str:  # fmt: skip
-    """Our cell beside the paper's: band, in band, scaled."""
+          stds: list[float], t1: pd.DataFrame | None = None) -> str:  # fmt: skip
+    """Our cell beside the paper's: band, in band, scaled (``t1``: Table 1, if already read)."""
     from imitate.paper import paper_cells, with_scaled
     from imitate.tables import table1
 
@@ -150,7 +150,7 @@ def _cell(results: Path, task: str, algo: str, k: int, lam: float, means: list[f
         return line + "; the paper has no such cell"
     row = p.iloc[0]
     cell = pd.DataFrame({"task": [task], "mean": [ours], "paper_mean": [float(row["mean"])]})
-    t1 = table1(results)
+    t1 = table1(results) if t1 is None else t1
     s = with_scaled(cell, t1).iloc[0]
     inside = abs(ours - row["mean"]) <= row["band"]
     line += (f"; paper {row['mean']:.2f} +/- {row['std']:.2f} (band +/- {row['band']:.1f}): "
@@ -164,8 +164,9 @@ def _cell(results: Path, task: str, algo: str, k: int, lam: float, means: list[f
     return line
 
 
-def diagnose(results: Path, task: Task, algo: str, k: int, lam: float = 0.0) -> str:
-    """The diagnosis of the cell (task, algo, k, lam) as Markdown lines."""
+def diagnose(results: Path, task: Task, algo: str, k: int, lam: float = 0.0,
+             t1: pd.DataFrame | None = None) -> str:  # fmt: skip
+    """The diagnosis of the cell (task, algo, k, lam) as Markdown lines (``t1``: Table 1)."""
     cell = run_dir(results, task.name, algo, k, 0, lam).parent
     runs = sorted(cell.glob("seed-*"), key=lambda d: int(d.name.removeprefix("seed-")))
     if not runs:
@@ -211,8 +212,46 @@ def diagnose(results: Path, task: Task, algo: str, k: int, lam: float = 0.0) -> 
                                               + "; ".join(diffs)))  # fmt: skip
     lines.insert(
         2,
-        _cell(results, task.name, algo, k, lam, means, stds)
+        _cell(results, task.name, algo, k, lam, means, stds, t1)
         if means
         else "- ours: no finished run of the current code and dataset",
     )
     return "\n".join(lines)
+
+
+def diagnose_all(results: Path) -> tuple[str, int]:
+    """Every Table 3 cell outside the paper's band, diagnosed, as one Markdown document.
+
+    The cells are the report's (``bands.outside_band``: finished runs of the current code and
+    dataset only), in Table 3's order.  Returns the document and how many cells it has.
+    """
+    from imitate.bands import outside_band, outside_band_table
+    from imitate.paper import with_scaled
+    from imitate.runs import git_revision
+    from imitate.tables import (
+        collect,
+        markdown_table,
+        table1,
+        table3,
+    )
+    from imitate.tasks import get_task
+
+    got = collect(results)
+    runs = got.runs[got.runs.stale == ""].reset_index(drop=True)
+    t1 = table1(results)
+    t3 = with_scaled(table3(runs), t1)
+    cells = outside_band(t3)
+    lines = [
+        "# Every Table 3 cell outside the paper's band, diagnosed",
+        "",
+        f"Regenerate: `imitate diagnose --all --results {results}` (git revision "
+        f"{git_revision()}). {len(cells)} of the {int((t3.runs > 0).sum())} cells with runs are "
+        "outside the band; each section is `imitate diagnose ALGO TASK --trajectories K` of one.",
+        "",
+        markdown_table(outside_band_table(t3)) if len(cells) else "None.",
+    ]
+    for c in cells.itertuples():
+        text = diagnose(results, get_task(c.task), c.algo, int(c.trajectories),
+                        float(c.causal_entropy), t1)  # fmt: skip
+        lines += ["", "#" + text]  # one level down: a section of this document
+    return "\n".join(lines) + "\n", len(cells)

@@ -18,6 +18,7 @@ import pandas as pd
 
 from imitate import aggregate
 from imitate.accounting import cost_table, in_flight_table, sweeps_table
+from imitate.bands import outside_band_table
 from imitate.curves import budget_curves, budget_table
 from imitate.figures import budget_figure_files, figures, save_figure
 from imitate.paper import budget_bounds, paper_cells, paper_results, with_scaled
@@ -101,6 +102,10 @@ def write_report(results: Path, out: Path | None = None, root: str = "runs") -> 
     md3 = write_table(out, "table3_layout", table3_wide(t3[t3.task != "reacher"]))
     md3r = write_table(out, "table3_reacher", table3_wide(t3[t3.task == "reacher"]))
     ent = entropy_test(runs)
+    far = outside_band_table(t3)
+    md_far = write_table(out, "outside_band", far) if len(far) else "None."
+    for ext in ("md", "csv", "tex") if not len(far) else ():  # an earlier report's list is stale
+        (out / f"outside_band.{ext}").unlink(missing_ok=True)
     md_ent = write_table(out, "reacher_entropy_test", ent) if len(ent) else ""
     atomic_write_bytes(out / "runs.csv",
                        everything.drop(columns=["path"]).to_csv(index=False).encode())  # fmt: skip
@@ -176,6 +181,18 @@ def write_report(results: Path, out: Path | None = None, root: str = "runs") -> 
             if md_ent
             else []
         ),
+        "## Cells outside the paper's band",
+        "",
+        "A cell is inside when |ours - paper| is at most its band: 2 of the paper's std or 5% "
+        "of the paper's expert - random (Table 1), whichever is wider. Each "
+        "cell outside it gets a diagnosis, never a tuned hyperparameter: `imitate diagnose "
+        f"--all --results {results}` writes every one's to `diagnoses.md` beside this file (its "
+        "learning curve, discriminator accuracies, entropy, the dataset's first-k returns and "
+        "the configuration against the registry); the project README's 'Where our numbers "
+        "differ from the paper's' gives the verdicts.",
+        "",
+        md_far,
+        "",
         *(
             [
                 "## Not in the paper: how much of the small-data cells the dataset order explains",

@@ -115,16 +115,23 @@ def test_diagnose_bad_input_is_one_line(tmp_path):
     assert res.exit_code == 0 and "over 2 runs" in res.output
 
 
-def test_diagnose_a_bc_cell_shows_its_validation_curve(tmp_path):
-    results = _results(tmp_path)
+def _bc_cell(results, returns, lengths):
+    """A one-run BC cell of Hopper k=4 beside ``_results``' GAIL cell; returns the run's dir."""
     run = results / "runs" / "hopper" / "bc" / "trajs-4" / "seed-0"
     run.mkdir(parents=True)
     cfg = json.loads((results / "runs/hopper/gail/trajs-4/seed-0/config.json").read_text())
     cfg = {k: v for k, v in cfg.items() if k not in ("trpo", "gail")}
     cfg.update(algo="bc", algo_version=ALGO_VERSIONS["bc"], **registry_config(HOPPER, "bc", 0.0))
     (run / "config.json").write_text(json.dumps(cfg))
-    (run / "eval.json").write_text(json.dumps({"returns": [400.0, 600.0], "lengths": [90, 150],
-                                               "mean": 500.0, "std": 100.0}))  # fmt: skip
+    (run / "eval.json").write_text(json.dumps({"returns": returns, "lengths": lengths,
+                                               "mean": float(np.mean(returns)),
+                                               "std": float(np.std(returns))}))  # fmt: skip
+    return run
+
+
+def test_diagnose_a_bc_cell_shows_its_validation_curve(tmp_path):
+    results = _results(tmp_path)
+    run = _bc_cell(results, [400.0, 600.0], [90, 150])
     curve = {"step": [0, 1000, 2000], "train_nll": [3.0, 1.0, -2.0], "val_score": [-9, -1.5, -2.5]}
     pd.DataFrame(curve).to_csv(run / "progress.csv", index=False)
     text = diagnose(results, HOPPER, "bc", 4)
@@ -146,3 +153,58 @@ def test_diagnose_names_a_missing_or_corrupt_dataset_and_still_reports_the_runs(
     demos.unlink()
     lines = diagnose(results, HOPPER, "gail", 4).splitlines()
     assert lines[3] == f"- dataset: missing dataset {demos}; run `imitate sample-data hopper`"
+
+
+def test_diagnose_all_writes_every_cell_outside_the_band_and_only_those(tmp_path):
+    from imitate import report
+
+    results = _results(tmp_path)
+    _bc_cell(results, [500.0], [1000])  # paper 394.99, band 177.85: inside
+    res = CliRunner().invoke(app, ["diagnose", "--all", "--results", str(results)])
+    out = results / "report" / "diagnoses.md"
+    assert res.exit_code == 0, res.output
+    assert res.output.strip() == f"1 cell outside the paper's band, diagnosed: {out}"
+    text = out.read_text()
+    # the GAIL cell (2 current runs, 195 below the paper's 3604.94) and nothing else: each
+    # section is the one-cell diagnosis, one heading level down
+    assert "\n#" + diagnose(results, HOPPER, "gail", 4) + "\n" in text
+    assert text.count("\n## ") == 1 and "BC hopper" not in text
+    m0, m1 = np.mean([3600.0] * 48 + [50, 70]), np.mean([3500.0] * 48 + [50, 70])
+    m = (m0 + m1) / 2
+    assert (f"| hopper | 4 | GAIL | 2 | {m:.2f} ± {abs(m0 - m1) / 2:.2f} | 3604.94 ± 18.85 | "
+            f"± 177.85 | {m - 3604.94:+.2f} |") in text  # fmt: skip
+    # the report lists the same cells, and drops its list once none is outside (these
+    # progress.csv files have no env_steps column: the report leaves them out of the curves)
+    report.write_report(results)
+    readme = (results / "report" / "README.md").read_text()
+    assert "## Cells outside the paper's band" in readme and "`imitate diagnose --all" in readme
+    far = pd.read_csv(results / "report" / "outside_band.csv")
+    assert far[["task", "dataset size", "algorithm", "runs"]].values.tolist() == [
+        ["hopper", 4, "GAIL", 2]]  # fmt: skip
+    for seed in (0, 1):
+        (results / "runs/hopper/gail/trajs-4" / f"seed-{seed}" / "eval.json").unlink()
+    report.write_report(results)
+    assert not (results / "report" / "outside_band.csv").exists()
+    res = CliRunner().invoke(app, ["diagnose", "--all", "--results", str(results),
+                                   "--out", str(tmp_path / "d.md")])  # fmt: skip
+    assert res.exit_code == 0 and res.output.startswith("0 cells outside"), res.output
+    assert "are outside the band" in (tmp_path / "d.md").read_text()
+
+
+def test_diagnose_all_bad_input_is_one_line(tmp_path):
+    runner = CliRunner()
+    for args, says in [
+        (["--all"], f"no runs under {tmp_path / 'runs'}"),
+        (["gail", "--all"], "--all diagnoses every cell outside the band: give it no ALGO"),
+        (["--all", "--trajectories", "4"], "give it no ALGO, TASK or --trajectories"),
+        (["gail", "hopper"], "give ALGO TASK --trajectories K (one cell), or --all"),
+        ([], "give ALGO TASK --trajectories K (one cell), or --all"),
+        (["gail", "hopper", "--trajectories", "4", "--out", "x.md"], "--out goes with --all"),
+    ]:
+        res = runner.invoke(app, ["diagnose", *args, "--results", str(tmp_path)])
+        lines = [x for x in res.output.splitlines() if x.strip()]
+        assert res.exit_code == 1 and len(lines) == 1 and says in lines[0], res.output
+    _results(tmp_path)
+    res = runner.invoke(app, ["diagnose", "--all", "--results", str(tmp_path),
+                              "--out", str(tmp_path)])  # fmt: skip
+    assert res.exit_code == 1 and "is a directory; give a file name" in res.output

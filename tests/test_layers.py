@@ -59,9 +59,11 @@ ALLOWED = {
     "aggregate": set(),
     "paper": {"tasks"},
     "tables": {"algorithms", "paper", "runs", "tasks"},
+    "bands": {"algorithms", "tables"},
     "accounting": {"algorithms", "runs", "tasks"},
     "diagnose": {
         "algorithms",
+        "bands",
         "bc",
         "config",
         "demos",
@@ -76,6 +78,7 @@ ALLOWED = {
     "report": {
         "accounting",
         "aggregate",
+        "bands",
         "curves",
         "figures",
         "paper",
@@ -118,6 +121,7 @@ def test_nothing_imports_cli_and_registry_is_light():
         "study",
         "curves",
         "aggregate",
+        "bands",
         "report",
     ):
         assert not {n.split(".")[0] for n in _imports(PKG / f"{light}.py")} & HEAVY
