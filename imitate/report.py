@@ -86,6 +86,19 @@ def _aggregates(runs: pd.DataFrame, t1: pd.DataFrame, out: Path) -> tuple[str, l
     return md, figs
 
 
+def _table_or_none(out: Path, name: str, df: pd.DataFrame, none: str) -> str:
+    """``write_table`` if ``df`` has rows, else ``none``, removing an earlier report's files.
+
+    An earlier report's table would still list what is no longer so (a run in flight, a cell
+    outside the band).
+    """
+    if len(df):
+        return write_table(out, name, df)
+    for ext in ("md", "csv", "tex"):
+        (out / f"{name}.{ext}").unlink(missing_ok=True)
+    return none
+
+
 def write_report(results: Path, out: Path | None = None, root: str = "runs") -> dict[str, Any]:
     """Write every table (Markdown, CSV, LaTeX), every figure and ``README.md`` to ``out``."""
     out = out or results / "report"
@@ -102,10 +115,7 @@ def write_report(results: Path, out: Path | None = None, root: str = "runs") -> 
     md3 = write_table(out, "table3_layout", table3_wide(t3[t3.task != "reacher"]))
     md3r = write_table(out, "table3_reacher", table3_wide(t3[t3.task == "reacher"]))
     ent = entropy_test(runs)
-    far = outside_band_table(t3)
-    md_far = write_table(out, "outside_band", far) if len(far) else "None."
-    for ext in ("md", "csv", "tex") if not len(far) else ():  # an earlier report's list is stale
-        (out / f"outside_band.{ext}").unlink(missing_ok=True)
+    md_far = _table_or_none(out, "outside_band", outside_band_table(t3), "None.")
     md_ent = write_table(out, "reacher_entropy_test", ent) if len(ent) else ""
     atomic_write_bytes(out / "runs.csv",
                        everything.drop(columns=["path"]).to_csv(index=False).encode())  # fmt: skip
@@ -124,13 +134,8 @@ def write_report(results: Path, out: Path | None = None, root: str = "runs") -> 
     figs += agg_figs
     cost = cost_table(results, runs)
     md_cost = write_table(out, "cost", cost)
-    in_flight = in_flight_table(results, root)
-    md_in_flight = "Nothing in flight."
-    if len(in_flight):
-        md_in_flight = write_table(out, "in_flight", in_flight)
-    else:  # a table from an earlier report would say something is still in flight
-        for ext in ("md", "csv", "tex"):
-            (out / f"in_flight.{ext}").unlink(missing_ok=True)
+    md_in_flight = _table_or_none(out, "in_flight", in_flight_table(results, root),
+                                  "Nothing in flight.")  # fmt: skip
     sweeps, sweep_s = sweeps_table(results, root)
     md_sweeps = write_table(out, "sweeps", sweeps) if len(sweeps) else "No sweep recorded."
     core_h = runs.wall_s.sum() / 3600
