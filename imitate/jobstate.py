@@ -13,6 +13,7 @@ from typing import Any
 from imitate.algorithms import resolve
 from imitate.jobs import Job, expert_job
 from imitate.runs import (
+    cpu_model,
     dataset_digest,
     read_json,
     recorded_staleness,
@@ -118,17 +119,24 @@ class Deadline:
         return time.time() >= self.stop_at
 
 
+# An imitation run's iteration costs more than an expert's of the same batch: the cost
+# learner's update and the budget curve's episodes (measured: about 15%).
+COST_LEARNER_OVERHEAD = 1.15
+
+
 def estimate_seconds(job: Job, results: Path, resume: bool = True) -> float | None:
     """Seconds ``job`` still needs on one core, from what this results directory measured.
 
     A run in flight (it has a checkpoint, and ``resume``: a stale run starts over) needs its
     iterations still to do at the median pace of its latest ``RECENT_ITERATIONS`` (its
     ``timing.csv``): the machine that ran them, which may be several times faster or slower
-    than the ones that ran the finished runs.  Otherwise the median
-    training time of finished runs of the same task, algorithm, weight and budget (their
-    ``wall.json``); failing that, the job's env steps at the task's expert rate
-    (``timing.csv``) plus 15% (the cost learner and the budget curve); a run with a checkpoint
-    but no timing needs the share of its iterations still to do.  None: nothing measured.
+    than the ones that ran the finished runs.  Otherwise, where iterations of this task were
+    timed on a CPU of this machine's model (``rate_here``), its env steps at that rate; else
+    the median training time of finished runs of the same task, algorithm, weight and budget
+    (their ``wall.json``, on whichever machines ran them); failing that, the job's env steps
+    at the task's expert rate (``timing.csv``) plus 15% (the cost learner and the budget
+    curve).  A run with a checkpoint but no timing needs the share of its iterations still to
+    do.  None: nothing measured.
     """
     if job.kind != "run":
         return None
@@ -137,6 +145,8 @@ def estimate_seconds(job: Job, results: Path, resume: bool = True) -> float | No
     done = _progress_rows(out) if resume and (out / "checkpoint.pt").exists() else 0
     if done and (pace := _recent_seconds_per_iteration(out)) is not None:
         return pace * max(iters - done, 0)
+    if (rate := rate_here(job, results)) is not None:
+        return job.env_steps / rate * max(iters - done, 0) / iters
     secs = []
     for wall in out.parent.parent.glob("trajs-*/seed-*/wall.json"):
         try:
@@ -149,10 +159,63 @@ def estimate_seconds(job: Job, results: Path, resume: bool = True) -> float | No
     if secs:
         est = sorted(secs)[len(secs) // 2]
     elif job.algo != "bc" and (rate := _median_rate(results / "experts" / job.task)):
-        est = 1.15 * job.env_steps / rate
+        est = COST_LEARNER_OVERHEAD * job.env_steps / rate
     else:
         return None
     return est * max(iters - done, 0) / iters
+
+
+def rate_here(job: Job, results: Path, cpu: str | None = None) -> float | None:
+    """Env steps per second that ``job`` can expect on this machine, or None if none measured.
+
+    The median ``steps_per_s`` (``timing.csv``) of the iterations of ``job``'s task that a CPU
+    of this machine's model (``cpu``, by default ``runs.cpu_model()``) ran, by the ``versions``
+    of each run's ``config.json`` (of each ``trained_by`` segment, for a run resumed across
+    machines): first those of runs of the same algorithm; failing them, of the task's other
+    TRPO runs; failing those, of its expert, less ``COST_LEARNER_OVERHEAD``.  The finished
+    runs of another machine measure that machine, which may be several times faster (issue
+    14's sessions: 3-4x), so they come after.  BC, which samples nothing, has no rate.
+    """
+    cpu = cpu if cpu is not None else cpu_model()
+    if job.kind != "run" or job.algo == "bc" or not cpu:
+        return None
+    same, other = [], []
+    for d in job.out_dir(results).parent.parent.parent.glob("*/trajs-*/seed-*"):
+        algo = d.parent.parent.name.split("-ent")[0]
+        if algo != "bc":
+            (same if algo == job.algo else other).extend(_rates_on(d, cpu))
+    expert = [r / COST_LEARNER_OVERHEAD for r in _rates_on(results / "experts" / job.task, cpu)]
+    for rates in (same, other, expert):
+        if rates:
+            return sorted(rates)[len(rates) // 2]
+    return None
+
+
+def _rates_on(out: Path, cpu: str) -> list[float]:
+    """``steps_per_s`` of the iterations in ``out/timing.csv`` that a CPU named ``cpu`` ran."""
+    try:
+        c = json.loads((out / "config.json").read_text())
+        segments = c.get("trained_by") or [{"from_iteration": 0,
+                                            "versions": c.get("versions", {})}]  # fmt: skip
+        starts = [int(s.get("from_iteration", 0)) for s in segments]
+        here = [(s.get("versions") or {}).get("cpu") == cpu for s in segments]
+        if not any(here):
+            return []
+        with open(out / "timing.csv") as f:
+            header, *rows = f.read().splitlines()
+        cols = header.split(",")
+        it, col = cols.index("iter"), cols.index("steps_per_s")
+        rates = []
+        for r in rows:
+            cells = r.split(",")
+            i = int(cells[it])
+            seg = max((k for k, s in enumerate(starts) if s <= i), default=None)
+            rate = float(cells[col])
+            if seg is not None and here[seg] and math.isfinite(rate) and rate > 0:
+                rates.append(rate)
+        return rates
+    except (OSError, ValueError, IndexError, TypeError, AttributeError):
+        return []
 
 
 # A run's pace is the median of its latest iterations: enough to smooth one slow iteration (a

@@ -199,6 +199,86 @@ def test_dry_run_estimates_core_hours_and_counts_only_what_a_resume_still_does(
 
 
 @pytest.mark.slow
+def _timed(out: Path, cfg: dict, rates: list[float]) -> None:
+    """A run (or expert) directory: ``cfg`` as its config.json, one timing row per rate."""
+    _write(out / "config.json", cfg)
+    rows = "".join(f"{i},1.0,1.0,{r}\n" for i, r in enumerate(rates))
+    (out / "timing.csv").write_text("iter,sample_s,update_s,steps_per_s\n" + rows)
+
+
+def test_estimates_go_by_what_this_machines_cpu_measured_first(cartpole_results, monkeypatch):
+    # GIVEN a finished GAIL run of another machine (2 h, at 9,000 steps/s) and this machine's
+    # CPU model "CPU A", WHEN iterations of the task were timed on a CPU A, THEN a pending run
+    # is estimated at CPU A's rate: the same algorithm's first, then the task's other TRPO
+    # runs', then its expert's less the cost learner's 15%; other machines' only without them.
+    from imitate import jobstate
+    from imitate.demos import file_sha256
+    from imitate.tasks import ALGO_VERSIONS
+
+    monkeypatch.setattr(jobstate, "cpu_model", lambda: "CPU A")
+    first, second = (j for j in sweep.grid(["cartpole"], ["gail"], "paper")
+                     if j.trajectories in (1, 4) and j.seed == 0)  # fmt: skip
+    steps = second.env_steps  # 301 x 5000
+    on = {"B": {"versions": {"cpu": "CPU B"}}, "A": {"versions": {"cpu": "CPU A"}}}
+    digest = file_sha256(cartpole_results / "data/cartpole/demos.npz")
+    gail = {"task": "cartpole", "algo": "gail", "trajectories": 1, "seed": 0,
+            "causal_entropy": 0.0, "algo_version": ALGO_VERSIONS["gail"],
+            "dataset": {"sha256": digest},
+            "trpo": {"iterations": 301, "batch_size": 5000}}  # fmt: skip
+    finished = first.out_dir(cartpole_results)
+    _timed(finished, {**gail, **on["B"]}, [9000.0] * 3)
+    _write(finished / "wall.json", {"train_s": 7200.0})
+    assert jobstate.rate_here(second, cartpole_results) is None  # nothing timed on a CPU A
+    assert sweep.estimate_seconds(second, cartpole_results) == 7200.0
+    # an expert timed here: its median rate, less 15%
+    expert = cartpole_results / "experts/cartpole"
+    _timed(expert, on["A"], [1150.0, 2300.0, 3450.0])
+    assert jobstate.rate_here(second, cartpole_results) == pytest.approx(2000.0)
+    assert sweep.estimate_seconds(second, cartpole_results) == pytest.approx(steps / 2000.0)
+    # another TRPO algorithm's run timed here comes before the expert; BC measures no rate
+    fem = cartpole_results / "runs/cartpole/fem/trajs-1/seed-0"
+    _timed(fem, on["A"], [1000.0, 3000.0, 4000.0])
+    _timed(cartpole_results / "runs/cartpole/bc/trajs-1/seed-0", on["A"], [1.0] * 5)
+    assert jobstate.rate_here(second, cartpole_results) == 3000.0
+    # the same algorithm's iterations timed here come first: a run resumed on a CPU A at
+    # iteration 2 counts only from there (its ``trained_by``)
+    _timed(finished, {**gail, "trained_by": [
+        {"from_iteration": 0, **on["B"]}, {"from_iteration": 2, **on["A"]}]},
+        [9000.0, 9000.0, 500.0, 700.0, 500.0])  # fmt: skip
+    assert jobstate.rate_here(second, cartpole_results) == 500.0
+    assert sweep.estimate_seconds(second, cartpole_results) == pytest.approx(steps / 500.0)
+    # a run in flight still goes by its own latest iterations
+    flight = second.out_dir(cartpole_results)
+    _timed(flight, on["A"], [100.0])
+    (flight / "checkpoint.pt").write_bytes(b"ckpt")
+    (flight / "progress.csv").write_text("iter,env_steps\n0,5000\n")
+    assert sweep.estimate_seconds(second, cartpole_results) == pytest.approx(2.0 * 300)
+    # BC has no rate; a machine whose CPU has no name falls back to the finished runs
+    bc = next(iter(sweep.grid(["cartpole"], ["bc"], "paper")))
+    assert jobstate.rate_here(bc, cartpole_results) is None
+    monkeypatch.setattr(jobstate, "cpu_model", lambda: None)
+    assert jobstate.rate_here(first, cartpole_results) is None
+
+
+def test_unreadable_timings_measure_no_rate(tmp_path):
+    from imitate import jobstate
+
+    out = tmp_path / "run"
+    for cfg, timing in [
+        ("not json", "iter,sample_s,update_s,steps_per_s\n0,1,1,100\n"),
+        (json.dumps({"versions": {"cpu": "X"}}), "garbage"),
+        (json.dumps({"versions": {"cpu": "X"}}), "iter,steps_per_s\n0,nan\n1,-5\n2,0\n"),
+        (json.dumps({"trained_by": [{"from_iteration": 3, "versions": {"cpu": "X"}}]}),
+         "iter,steps_per_s\n0,100\n1,100\n"),  # before its first segment: not attributed
+        (json.dumps({"versions": "X"}), "iter,steps_per_s\n0,100\n"),
+    ]:  # fmt: skip
+        out.mkdir(exist_ok=True)
+        (out / "config.json").write_text(cfg)
+        (out / "timing.csv").write_text(timing)
+        assert jobstate._rates_on(out, "X") == []
+    assert jobstate._rates_on(tmp_path / "missing", "X") == []
+
+
 def test_ray_executor_matches_local(tmp_path, cartpole_results):
     ray = pytest.importorskip("ray")
     local = _setup(tmp_path / "local", cartpole_results)
