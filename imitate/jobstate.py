@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import bisect
 import dataclasses
+import hashlib
 import json
 import math
 import time
@@ -194,28 +196,48 @@ def rate_here(job: Job, results: Path, cpu: str | None = None) -> float | None:
 def _rates_on(out: Path, cpu: str) -> list[float]:
     """``steps_per_s`` of the iterations in ``out/timing.csv`` that a CPU named ``cpu`` ran."""
     try:
-        c = json.loads((out / "config.json").read_text())
+        config, timing = ((out / name).read_bytes() for name in ("config.json", "timing.csv"))
+    except OSError:
+        return []
+    # A sweep re-estimates its jobs as runs start, and every job of a task reads all the task's
+    # timings: parse each pair of files once.  Keyed on their contents, not on file times, whose
+    # granularity can hide a rewrite.
+    key = (cpu, hashlib.blake2b(config + b"\0" + timing, digest_size=16).digest())
+    if key not in _PARSED:
+        if len(_PARSED) >= 4096:
+            _PARSED.clear()
+        _PARSED[key] = _parse_rates(config, timing, cpu)
+    return list(_PARSED[key])
+
+
+_PARSED: dict[tuple[str, bytes], tuple[float, ...]] = {}
+
+
+def _parse_rates(config: bytes, timing: bytes, cpu: str) -> tuple[float, ...]:
+    """``_rates_on`` of a ``config.json`` and a ``timing.csv``, given as their bytes."""
+    try:
+        c = json.loads(config)
         segments = c.get("trained_by") or [{"from_iteration": 0,
                                             "versions": c.get("versions", {})}]  # fmt: skip
         starts = [int(s.get("from_iteration", 0)) for s in segments]
         here = [(s.get("versions") or {}).get("cpu") == cpu for s in segments]
-        if not any(here):
-            return []
-        with open(out / "timing.csv") as f:
-            header, *rows = f.read().splitlines()
+        # ``lineage.trained_by`` writes its segments in order; any other order is not ours
+        if not any(here) or starts != sorted(starts):
+            return ()
+        header, *rows = timing.decode().splitlines()
         cols = header.split(",")
         it, col = cols.index("iter"), cols.index("steps_per_s")
         rates = []
         for r in rows:
             cells = r.split(",")
-            i = int(cells[it])
-            seg = max((k for k, s in enumerate(starts) if s <= i), default=None)
+            # the segment that ran this iteration: the last one starting at or before it
+            seg = bisect.bisect_right(starts, int(cells[it])) - 1
             rate = float(cells[col])
-            if seg is not None and here[seg] and math.isfinite(rate) and rate > 0:
+            if seg >= 0 and here[seg] and math.isfinite(rate) and rate > 0:
                 rates.append(rate)
-        return rates
-    except (OSError, ValueError, IndexError, TypeError, AttributeError):
-        return []
+        return tuple(rates)
+    except (ValueError, IndexError, TypeError, AttributeError):
+        return ()
 
 
 # A run's pace is the median of its latest iterations: enough to smooth one slow iteration (a

@@ -198,7 +198,6 @@ def test_dry_run_estimates_core_hours_and_counts_only_what_a_resume_still_does(
         "1.0", "1.0+", "?", "-"]  # fmt: skip
 
 
-@pytest.mark.slow
 def _timed(out: Path, cfg: dict, rates: list[float]) -> None:
     """A run (or expert) directory: ``cfg`` as its config.json, one timing row per rate."""
     _write(out / "config.json", cfg)
@@ -271,14 +270,45 @@ def test_unreadable_timings_measure_no_rate(tmp_path):
         (json.dumps({"trained_by": [{"from_iteration": 3, "versions": {"cpu": "X"}}]}),
          "iter,steps_per_s\n0,100\n1,100\n"),  # before its first segment: not attributed
         (json.dumps({"versions": "X"}), "iter,steps_per_s\n0,100\n"),
+        (json.dumps({"trained_by": [{"from_iteration": 2, "versions": {"cpu": "X"}},
+                                    {"from_iteration": 0, "versions": {"cpu": "Y"}}]}),
+         "iter,steps_per_s\n0,100\n3,100\n"),  # segments out of order: not ours
     ]:  # fmt: skip
         out.mkdir(exist_ok=True)
         (out / "config.json").write_text(cfg)
         (out / "timing.csv").write_text(timing)
         assert jobstate._rates_on(out, "X") == []
+    (out / "timing.csv").write_bytes(b"iter,steps_per_s\n0,\xff\n")
+    assert jobstate._rates_on(out, "X") == []
     assert jobstate._rates_on(tmp_path / "missing", "X") == []
 
 
+def test_rates_are_reread_when_a_file_changes_however_fast(tmp_path):
+    # GIVEN a run's timings read once, WHEN timing.csv is rewritten at once with rows of the
+    # same length, or config.json moves the run to another CPU, THEN the next read sees it
+    # (each file's contents key the parse, not its time or size, which may not change).
+    from imitate import jobstate
+
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "config.json").write_text(json.dumps({"versions": {"cpu": "X"}}))
+    (out / "timing.csv").write_text("iter,steps_per_s\n0,100\n1,300\n")
+    assert jobstate._rates_on(out, "X") == [100.0, 300.0]
+    (out / "timing.csv").write_text("iter,steps_per_s\n0,200\n1,400\n")
+    assert jobstate._rates_on(out, "X") == [200.0, 400.0]
+    assert jobstate._rates_on(out, "Y") == []
+    (out / "config.json").write_text(json.dumps({"versions": {"cpu": "Y"}}))
+    assert jobstate._rates_on(out, "X") == []
+    assert jobstate._rates_on(out, "Y") == [200.0, 400.0]
+    # a resumed run's segments: iteration 1 onwards ran on X
+    trained_by = [{"from_iteration": 0, "versions": {"cpu": "Y"}},
+                  {"from_iteration": 1, "versions": {"cpu": "X"}}]  # fmt: skip
+    (out / "config.json").write_text(json.dumps({"trained_by": trained_by}))
+    assert jobstate._rates_on(out, "X") == [400.0]
+    assert jobstate._rates_on(out, "Y") == [200.0]
+
+
+@pytest.mark.slow
 def test_ray_executor_matches_local(tmp_path, cartpole_results):
     ray = pytest.importorskip("ray")
     local = _setup(tmp_path / "local", cartpole_results)
