@@ -2,11 +2,8 @@
 
 from __future__ import annotations
 
-import bisect
 import dataclasses
-import hashlib
 import json
-import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,6 +21,7 @@ from imitate.tasks import (
     ALGO_VERSIONS,
     TASKS,
 )
+from imitate.timings import median_rate, rates_on, recent_seconds_per_iteration
 
 STATES = ("done", "stale", "pending", "failed")
 
@@ -145,7 +143,7 @@ def estimate_seconds(job: Job, results: Path, resume: bool = True) -> float | No
     iters, _ = job.budget()
     out = job.out_dir(results)
     done = _progress_rows(out) if resume and (out / "checkpoint.pt").exists() else 0
-    if done and (pace := _recent_seconds_per_iteration(out)) is not None:
+    if done and (pace := recent_seconds_per_iteration(out)) is not None:
         return pace * max(iters - done, 0)
     if (rate := rate_here(job, results)) is not None:
         return job.env_steps / rate * max(iters - done, 0) / iters
@@ -160,7 +158,7 @@ def estimate_seconds(job: Job, results: Path, resume: bool = True) -> float | No
             continue
     if secs:
         est = sorted(secs)[len(secs) // 2]
-    elif job.algo != "bc" and (rate := _median_rate(results / "experts" / job.task)):
+    elif job.algo != "bc" and (rate := median_rate(results / "experts" / job.task)):
         est = COST_LEARNER_OVERHEAD * job.env_steps / rate
     else:
         return None
@@ -185,80 +183,12 @@ def rate_here(job: Job, results: Path, cpu: str | None = None) -> float | None:
     for d in job.out_dir(results).parent.parent.parent.glob("*/trajs-*/seed-*"):
         algo = d.parent.parent.name.split("-ent")[0]
         if algo != "bc":
-            (same if algo == job.algo else other).extend(_rates_on(d, cpu))
-    expert = [r / COST_LEARNER_OVERHEAD for r in _rates_on(results / "experts" / job.task, cpu)]
+            (same if algo == job.algo else other).extend(rates_on(d, cpu))
+    expert = [r / COST_LEARNER_OVERHEAD for r in rates_on(results / "experts" / job.task, cpu)]
     for rates in (same, other, expert):
         if rates:
             return sorted(rates)[len(rates) // 2]
     return None
-
-
-def _rates_on(out: Path, cpu: str) -> list[float]:
-    """``steps_per_s`` of the iterations in ``out/timing.csv`` that a CPU named ``cpu`` ran."""
-    try:
-        config, timing = ((out / name).read_bytes() for name in ("config.json", "timing.csv"))
-    except OSError:
-        return []
-    # A sweep re-estimates its jobs as runs start, and every job of a task reads all the task's
-    # timings: parse each pair of files once.  Keyed on their contents, not on file times, whose
-    # granularity can hide a rewrite.
-    key = (cpu, hashlib.blake2b(config + b"\0" + timing, digest_size=16).digest())
-    if key not in _PARSED:
-        if len(_PARSED) >= 4096:
-            _PARSED.clear()
-        _PARSED[key] = _parse_rates(config, timing, cpu)
-    return list(_PARSED[key])
-
-
-_PARSED: dict[tuple[str, bytes], tuple[float, ...]] = {}
-
-
-def _parse_rates(config: bytes, timing: bytes, cpu: str) -> tuple[float, ...]:
-    """``_rates_on`` of a ``config.json`` and a ``timing.csv``, given as their bytes."""
-    try:
-        c = json.loads(config)
-        segments = c.get("trained_by") or [{"from_iteration": 0,
-                                            "versions": c.get("versions", {})}]  # fmt: skip
-        starts = [int(s.get("from_iteration", 0)) for s in segments]
-        here = [(s.get("versions") or {}).get("cpu") == cpu for s in segments]
-        # ``lineage.trained_by`` writes its segments in order; any other order is not ours
-        if not any(here) or starts != sorted(starts):
-            return ()
-        header, *rows = timing.decode().splitlines()
-        cols = header.split(",")
-        it, col = cols.index("iter"), cols.index("steps_per_s")
-        rates = []
-        for r in rows:
-            cells = r.split(",")
-            # the segment that ran this iteration: the last one starting at or before it
-            seg = bisect.bisect_right(starts, int(cells[it])) - 1
-            rate = float(cells[col])
-            if seg >= 0 and here[seg] and math.isfinite(rate) and rate > 0:
-                rates.append(rate)
-        return tuple(rates)
-    except (ValueError, IndexError, TypeError, AttributeError):
-        return ()
-
-
-# A run's pace is the median of its latest iterations: enough to smooth one slow iteration (a
-# budget-curve evaluation, a checkpoint write), recent enough to be the current machine's.
-RECENT_ITERATIONS = 25
-
-
-def _recent_seconds_per_iteration(out: Path) -> float | None:
-    """Median seconds (sampling plus update) of a run's latest iterations, by ``timing.csv``."""
-    try:
-        with open(out / "timing.csv") as f:
-            header, *rows = f.read().splitlines()
-        cols = header.split(",")
-        i, j = cols.index("sample_s"), cols.index("update_s")
-        secs = sorted(float((c := r.split(","))[i]) + float(c[j])
-                      for r in rows[-RECENT_ITERATIONS:])  # fmt: skip
-    except (OSError, ValueError, IndexError):
-        return None
-    if not secs or not all(math.isfinite(x) and x >= 0 for x in secs):
-        return None
-    return secs[len(secs) // 2]
 
 
 def _progress_rows(out: Path) -> int:
@@ -314,24 +244,12 @@ def dry_run(
         if status(ej, results) != "done":
             out = ej.out_dir(results)
             left = max(ej.env_steps - _steps_trained(out), 0)  # it resumes
-            rate = _median_rate(out)
+            rate = median_rate(out)
             rows[(t, "expert")] = {"task": t, "algo": "expert", **dict.fromkeys(STATES, 0),
                                    "pending": 1, "why_stale": "", "env_steps_left": left,
                                    "core_h_left": left / rate / 3600 if rate else 0.0,
                                    "unestimated": 0 if rate else 1}  # fmt: skip
     return list(rows.values())
-
-
-def _median_rate(out: Path) -> float | None:
-    """Median env steps per second of an expert's finished iterations (``timing.csv``)."""
-    try:
-        with open(out / "timing.csv") as f:
-            header, *rows = f.read().splitlines()
-        col = header.split(",").index("steps_per_s")
-        rates = sorted(float(r.split(",")[col]) for r in rows)
-        return rates[len(rates) // 2] or None  # a zero rate measures nothing
-    except (OSError, ValueError, IndexError):
-        return None
 
 
 def _steps_trained(out: Path) -> int:

@@ -50,7 +50,8 @@ ALLOWED = {
     },  # fmt: skip
     "minari_io": {"demos", "envs", "harness", "rollout", "runs", "samplers", "tasks"},
     "jobs": {"algorithms", "runs", "tasks", "imitation"},
-    "jobstate": {"algorithms", "jobs", "runs", "tasks"},
+    "timings": set(),
+    "jobstate": {"algorithms", "jobs", "runs", "tasks", "timings"},
     "executors": {"expert", "harness", "imitation", "jobs", "jobstate", "runs", "tasks"},
     "records": {"runs"},
     "sweep": {"demos", "executors", "jobs", "jobstate", "records", "runs", "tasks"},

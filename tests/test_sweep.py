@@ -260,7 +260,7 @@ def test_estimates_go_by_what_this_machines_cpu_measured_first(cartpole_results,
 
 
 def test_unreadable_timings_measure_no_rate(tmp_path):
-    from imitate import jobstate
+    from imitate import timings
 
     out = tmp_path / "run"
     for cfg, timing in [
@@ -277,35 +277,35 @@ def test_unreadable_timings_measure_no_rate(tmp_path):
         out.mkdir(exist_ok=True)
         (out / "config.json").write_text(cfg)
         (out / "timing.csv").write_text(timing)
-        assert jobstate._rates_on(out, "X") == []
+        assert timings.rates_on(out, "X") == []
     (out / "timing.csv").write_bytes(b"iter,steps_per_s\n0,\xff\n")
-    assert jobstate._rates_on(out, "X") == []
-    assert jobstate._rates_on(tmp_path / "missing", "X") == []
+    assert timings.rates_on(out, "X") == []
+    assert timings.rates_on(tmp_path / "missing", "X") == []
 
 
 def test_rates_are_reread_when_a_file_changes_however_fast(tmp_path):
     # GIVEN a run's timings read once, WHEN timing.csv is rewritten at once with rows of the
     # same length, or config.json moves the run to another CPU, THEN the next read sees it
     # (each file's contents key the parse, not its time or size, which may not change).
-    from imitate import jobstate
+    from imitate import timings
 
     out = tmp_path / "run"
     out.mkdir()
     (out / "config.json").write_text(json.dumps({"versions": {"cpu": "X"}}))
     (out / "timing.csv").write_text("iter,steps_per_s\n0,100\n1,300\n")
-    assert jobstate._rates_on(out, "X") == [100.0, 300.0]
+    assert timings.rates_on(out, "X") == [100.0, 300.0]
     (out / "timing.csv").write_text("iter,steps_per_s\n0,200\n1,400\n")
-    assert jobstate._rates_on(out, "X") == [200.0, 400.0]
-    assert jobstate._rates_on(out, "Y") == []
+    assert timings.rates_on(out, "X") == [200.0, 400.0]
+    assert timings.rates_on(out, "Y") == []
     (out / "config.json").write_text(json.dumps({"versions": {"cpu": "Y"}}))
-    assert jobstate._rates_on(out, "X") == []
-    assert jobstate._rates_on(out, "Y") == [200.0, 400.0]
+    assert timings.rates_on(out, "X") == []
+    assert timings.rates_on(out, "Y") == [200.0, 400.0]
     # a resumed run's segments: iteration 1 onwards ran on X
     trained_by = [{"from_iteration": 0, "versions": {"cpu": "Y"}},
                   {"from_iteration": 1, "versions": {"cpu": "X"}}]  # fmt: skip
     (out / "config.json").write_text(json.dumps({"trained_by": trained_by}))
-    assert jobstate._rates_on(out, "X") == [400.0]
-    assert jobstate._rates_on(out, "Y") == [200.0]
+    assert timings.rates_on(out, "X") == [400.0]
+    assert timings.rates_on(out, "Y") == [200.0]
 
 
 @pytest.mark.slow
