@@ -4,8 +4,14 @@
 ``progress.csv`` and ``eval.json`` of every run below, and the machine they were made on.
 ``test_golden_outputs`` reruns them and compares, on the machines listed there.  A refactor must
 change none of them; a fidelity fix that does bumps the algorithm's ``algo_version`` and
-re-records, saying why.  ``--verify`` reruns them on this machine and, where every digest
-matches, adds the machine to the list (exit 1 and the differing names otherwise).
+re-records, saying why (which drops every other machine's record: they are stale).
+``--verify`` reruns them on this machine and, where every digest matches a record, adds the
+machine to it (exit 1 and the differing names otherwise).
+
+Another CPU can give other bytes from the same code (an AMD EPYC does, session 18), so the file
+holds one record per set of bytes.  ``--add`` records this machine's own set beside the others,
+at the current revision, where none matches; run it only at a revision whose golden test passes
+on a listed machine, so that the new set is the same code's output.
 """
 
 from __future__ import annotations
@@ -14,6 +20,7 @@ import hashlib
 import json
 import platform
 import shutil
+import subprocess
 import sys
 import tempfile
 from pathlib import Path
@@ -31,12 +38,54 @@ def machine() -> dict[str, str]:
     # MuJoCo 4.1.0 changes the locomotion tasks' bytes against 4.0.1 (session 10), so the
     # simulator and its wrapper are part of the machine
     out = {"cpu": v.get("cpu", "unknown"), "machine": platform.machine()}
-    return out | {k: v[k] for k in ("python", "torch", "numpy", "mujoco", "gymnasium")}
+    out |= {k: v[k] for k in ("python", "torch", "numpy", "mujoco", "gymnasium")}
+    # a model name can be as vague as "AMD EPYC": the microarchitecture, torch's kernel set and
+    # the caches (which can set how a product is blocked) pin the hardware down
+    return out | _hardware()
+
+
+def _hardware() -> dict[str, str]:
+    import torch
+
+    out = {"isa": torch.backends.cpu.get_cpu_capability()}
+    try:
+        info = Path("/proc/cpuinfo").read_text().split("\n\n")[0]
+        fields = dict(line.split(":", 1) for line in info.splitlines() if ":" in line)
+        fields = {k.strip(): val.strip() for k, val in fields.items()}
+        out["family"] = f"{fields.get('cpu family', '?')}/{fields.get('model', '?')}"
+        caches = sorted(Path("/sys/devices/system/cpu/cpu0/cache").glob("index*"))
+        sizes = [(c / "level").read_text().strip() + ":" + (c / "size").read_text().strip()
+                 for c in caches]  # fmt: skip
+        out["caches"] = " ".join(sizes)
+    except OSError:  # not Linux: the model name and the ISA are all there is
+        pass
+    return out
 
 
 def machines(golden: dict) -> list[dict[str, str]]:
     """The machines a golden record holds (older records name one, as ``machine``)."""
     return golden.get("machines") or [golden["machine"]]
+
+
+def records(golden: dict) -> list[dict]:
+    """Each set of digests with the machines that give it (older files hold one, at the top)."""
+    if "records" in golden:
+        return golden["records"]
+    return [{"machines": machines(golden), "digests": golden["digests"]}]
+
+
+def same_machine(known: dict[str, str], here: dict[str, str]) -> bool:
+    """Whether ``here`` is the machine ``known`` names (entries recorded before a key existed
+    are matched on the keys they have)."""
+    return all(here.get(k) == v for k, v in known.items())
+
+
+def record_for(golden: dict, here: dict[str, str]) -> dict | None:
+    """The record whose machines include ``here``, or None where there is none."""
+    for rec in records(golden):
+        if any(same_machine(m, here) for m in machines(rec)):
+            return rec
+    return None
 
 
 def _digest(path: Path) -> str:
@@ -73,26 +122,42 @@ def produce(root: Path) -> dict[str, str]:
     return out
 
 
+def _revision() -> str:
+    out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=REPO, capture_output=True, text=True)
+    return out.stdout.strip() or "unknown"
+
+
 def main() -> None:
-    """``--record``: write ``tests/data/golden.json``; ``--verify``: check this machine, add it."""
-    if "--record" not in sys.argv and "--verify" not in sys.argv:
-        raise SystemExit("usage: python tests/golden_outputs.py --record | --verify")
+    """``--record``: rewrite ``golden.json``; ``--verify``: check this machine; ``--add``: or
+    record its own digests beside the others."""
+    modes = [m for m in ("--record", "--verify", "--add") if m in sys.argv]
+    if len(modes) != 1:
+        raise SystemExit("usage: python tests/golden_outputs.py --record | --verify | --add")
     with tempfile.TemporaryDirectory() as tmp:
         digests = produce(Path(tmp))
-    if "--record" in sys.argv:
-        record = {"machines": [machine()], "digests": digests}
+    here = machine()
+    if modes == ["--record"]:
+        record = {"records": [{"machines": [here], "revision": _revision(), "digests": digests}]}
         GOLDEN.write_text(json.dumps(record, indent=2) + "\n")
         print(f"{len(digests)} digests -> {GOLDEN}")
         return
     golden = json.loads(GOLDEN.read_text())
-    changed = [k for k in digests if digests[k] != golden["digests"].get(k)]
-    if changed or digests.keys() != golden["digests"].keys():
-        raise SystemExit(f"{len(changed)} of {len(digests)} outputs differ here: {changed}")
-    known = machines(golden)
-    if machine() not in known:
-        golden = {"machines": [*known, machine()], "digests": golden["digests"]}
-        GOLDEN.write_text(json.dumps(golden, indent=2) + "\n")
-    print(f"all {len(digests)} digests match on {machine()}")
+    recs = records(golden)
+    match = next((r for r in recs if r["digests"] == digests), None)
+    if match is None:
+        if modes == ["--verify"]:
+            changed = [k for k in digests if digests[k] != recs[0]["digests"].get(k)]
+            raise SystemExit(
+                f"{len(changed)} of {len(digests)} outputs differ here from every record "
+                f"(against the first: {changed}); --add records this machine's own"
+            )
+        recs = [*recs, {"machines": [here], "revision": _revision(), "digests": digests}]
+        print(f"a new record of {len(digests)} digests for {here}")
+    elif not any(same_machine(m, here) for m in machines(match)):
+        match["machines"] = [*machines(match), here]
+        match.pop("machine", None)
+    GOLDEN.write_text(json.dumps({"records": recs}, indent=2) + "\n")
+    print(f"all {len(digests)} digests match a record on {here}")
 
 
 if __name__ == "__main__":
