@@ -9,6 +9,7 @@ from typing import Any
 import pandas as pd
 
 from imitate.algorithms import display
+from imitate.lineage import describe
 from imitate.runs import unfinished_checkpoints
 from imitate.tasks import ALGOS, TASKS, table3_variants
 
@@ -139,8 +140,6 @@ def in_flight_table(results: Path, root: str = "runs") -> pd.DataFrame:
             "task": cfg.get("task", d.name if expert else d.parts[-4]), "run": what,
             "iterations done": f"{len(prog)} of {cfg.get('trpo', {}).get('iterations', '?')}",
             "last score": round(float(last.iloc[-1]), 2) if len(last) else "",
-            "trained by": ", ".join(
-                f"{t['git_revision'][:7]} (from {t['from_iteration']})"
-                for t in cfg.get("trained_by") or [] if "git_revision" in t),
+            "trained by": describe(cfg.get("trained_by") or [], "{rev} (from {it})"),
         })  # fmt: skip
     return pd.DataFrame(rows)

@@ -20,6 +20,7 @@ import pandas as pd
 from imitate.algorithms import display
 from imitate.demos import load_dataset
 from imitate.imitation import run_dir
+from imitate.lineage import describe
 from imitate.runs import ImitateError, dataset_digest, recorded_staleness
 from imitate.tables import expert_gain
 from imitate.tasks import ALGO_VERSIONS, Task
@@ -196,8 +197,7 @@ def diagnose(results: Path, task: Task, algo: str, k: int, lam: float = 0.0,
         if why is None:  # a stale run is not in the cell (Table 3 leaves it out too)
             means.append(float(ev["mean"]))
             stds.append(float(ev["std"]))
-        by = ", ".join(f"{t['git_revision'][:7]} from {t['from_iteration']}"
-                       for t in cfg.get("trained_by") or [] if "git_revision" in t)  # fmt: skip
+        by = describe(cfg.get("trained_by") or [])
         lines.append(f"- {run.name}{f' [STALE: {why}]' if why else ''}"
                      f"{f' (trained by {by})' if by else ''}: "
                      f"{_rollouts(ev, task.horizon)}")  # fmt: skip

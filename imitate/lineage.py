@@ -81,3 +81,20 @@ def warn_if_versions_changed(
         f"versions ({', '.join(changed)}); it will not match an uninterrupted run bit for bit",
         file=sys.stderr,
     )
+
+
+def describe(history: list[dict[str, Any]], template: str = "{rev} from {it}") -> str:
+    """``trained_by`` in one line: each revision from its iteration (``template``).
+
+    Where a resume changed the numeric versions (a new CPU, say), the entry says what changed,
+    since that run is not bit-identical to an uninterrupted one.
+    """
+    parts, before = [], None
+    for h in history:
+        if "git_revision" not in h:
+            continue
+        part = template.format(rev=str(h["git_revision"])[:7], it=h["from_iteration"])
+        changed = _changed(before, h) if before is not None else []
+        parts.append(part + (f" [{', '.join(changed)}]" if changed else ""))
+        before = h
+    return ", ".join(parts)

@@ -243,3 +243,22 @@ def test_a_version_the_earlier_stretch_did_not_record_is_not_a_change(capsys):
     warn_if_versions_changed([before, moved], "gail hopper")
     err = capsys.readouterr().err
     assert "(mujoco 4.0.1 -> 4.1.0)" in err and "cpu" not in err
+
+
+def test_a_run_resumed_on_another_cpu_says_so_where_its_lineage_is_shown():
+    from imitate.lineage import describe
+
+    xeon = {"cpu": "Intel Xeon", "mujoco": "4.0.1", "platform": "v2633"}
+    history = [
+        {"git_revision": "161413a8b9", "from_iteration": 0, "versions": xeon},
+        # a new revision on the same machine (the kernel's name is not a numeric version)
+        {"git_revision": "3c741185cc", "from_iteration": 51, "versions": xeon | {"platform": "x"}},
+        {"git_revision": "3b38e34fb9", "from_iteration": 380, "versions": xeon | {"cpu": "EPYC"}},
+    ]
+    assert describe(history) == (
+        "161413a from 0, 3c74118 from 51, 3b38e34 from 380 [cpu Intel Xeon -> EPYC]"
+    )
+    assert describe(history[:2], "{rev} (from {it})") == "161413a (from 0), 3c74118 (from 51)"
+    # entries from before revisions were recorded are left out; no history is an empty string
+    assert describe([{"from_iteration": 0}, history[0]]) == "161413a from 0"
+    assert describe([]) == ""

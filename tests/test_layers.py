@@ -61,7 +61,7 @@ ALLOWED = {
     "paper": {"tasks"},
     "tables": {"algorithms", "paper", "runs", "tasks"},
     "bands": {"algorithms", "tables"},
-    "accounting": {"algorithms", "runs", "tasks"},
+    "accounting": {"algorithms", "lineage", "runs", "tasks"},
     "diagnose": {
         "algorithms",
         "bands",
@@ -69,6 +69,7 @@ ALLOWED = {
         "config",
         "demos",
         "imitation",
+        "lineage",
         "paper",
         "runs",
         "samplers",
