@@ -31,9 +31,10 @@ def minari_home(tmp_path, monkeypatch):
 def test_hopper_dataset_round_trips_through_minari(tmp_path, minari_home):
     import minari
 
-    # GIVEN the committed Hopper expert and dataset (its final observations are replayed)
+    # GIVEN the committed Hopper expert and dataset, with its final observations (replaying
+    # them instead reproduces the dataset only on a CPU that gives its bytes: see below)
     src = tmp_path / "src"
-    skip = shutil.ignore_patterns("checkpoint.pt", "final_obs.npy")
+    skip = shutil.ignore_patterns("checkpoint.pt")
     for part in ("data/hopper", "experts/hopper"):
         shutil.copytree(REPO / "results" / part, src / part, ignore=skip)
     result = runner.invoke(app, ["export-data", "hopper", "--minari", "--results", str(src)])
@@ -59,6 +60,33 @@ def test_hopper_dataset_round_trips_through_minari(tmp_path, minari_home):
                                   np.load(src / "data/hopper/final_obs.npy"))  # fmt: skip
     meta = json.loads((dst / "data/hopper/meta.json").read_text())
     assert meta["source"]["minari"] == "imitate/hopper/expert-v0"
+
+
+@pytest.mark.mujoco
+def test_a_dataset_without_final_observations_gets_them_by_replaying_its_sampling(tmp_path):
+    from imitate.demos import sample_data
+    from imitate.minari_io import final_observations
+    from imitate.runs import ImitateError, read_json, write_json
+
+    # GIVEN a small Hopper dataset sampled here (a replay reproduces it only on the CPU that
+    # sampled it), by the committed expert, its final_obs.npy then lost
+    hopper = TASKS["hopper"]
+    (tmp_path / "experts/hopper").mkdir(parents=True)
+    shutil.copy(REPO / "results/experts/hopper/policy.pt", tmp_path / "experts/hopper")
+    sample_data(hopper, tmp_path, trajectories=3, workers=2, order="start")
+    path = tmp_path / "data/hopper/final_obs.npy"
+    saved = np.load(path)
+    path.unlink()
+    # WHEN its final observations are asked for, THEN the replay gives them and saves them
+    np.testing.assert_array_equal(final_observations(hopper, tmp_path), saved)
+    np.testing.assert_array_equal(np.load(path), saved)
+    # a replay that does not reproduce the stored arrays (another seed here) is refused
+    path.unlink()
+    meta = read_json(tmp_path / "data/hopper/meta.json")
+    write_json(tmp_path / "data/hopper/meta.json", meta | {"seed": meta["seed"] + 1})
+    with pytest.raises(ImitateError, match="did not reproduce it"):
+        final_observations(hopper, tmp_path)
+    assert not path.exists()
 
 
 def _minari_cartpole(dataset_id, env_id="CartPole-v0", obs_dim=4):
