@@ -136,9 +136,9 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         digests = produce(Path(tmp))
     here = machine()
+    own = {"machines": [here], "revision": _revision(), "digests": digests}
     if modes == ["--record"]:
-        record = {"records": [{"machines": [here], "revision": _revision(), "digests": digests}]}
-        GOLDEN.write_text(json.dumps(record, indent=2) + "\n")
+        GOLDEN.write_text(json.dumps({"records": [own]}, indent=2) + "\n")
         print(f"{len(digests)} digests -> {GOLDEN}")
         return
     golden = json.loads(GOLDEN.read_text())
@@ -151,11 +151,10 @@ def main() -> None:
                 f"{len(changed)} of {len(digests)} outputs differ here from every record "
                 f"(against the first: {changed}); --add records this machine's own"
             )
-        recs = [*recs, {"machines": [here], "revision": _revision(), "digests": digests}]
+        recs = [*recs, own]
         print(f"a new record of {len(digests)} digests for {here}")
     elif not any(same_machine(m, here) for m in machines(match)):
         match["machines"] = [*machines(match), here]
-        match.pop("machine", None)
     GOLDEN.write_text(json.dumps({"records": recs}, indent=2) + "\n")
     print(f"all {len(digests)} digests match a record on {here}")
 
