@@ -8,12 +8,33 @@ Gymnasium's per-step wrapper and checker overhead; ``make_env`` returns the ordi
 
 from __future__ import annotations
 
+import sys
 import warnings
 
 import gymnasium as gym
+import mujoco
 import numpy as np
 
 from imitate.tasks import Task
+
+_MUJOCO_SEEN: set[str] = set()
+
+
+def _mujoco_warning(message: str) -> None:
+    """Print each distinct MuJoCo warning once per process, on stderr.
+
+    MuJoCo's default handler prints to stdout and appends to ``MUJOCO_LOG.TXT`` in the working
+    directory, once per compiled model: Gymnasium's HalfCheetah XML alone gave 32 identical
+    ``settotalmass`` lines a run (16 sampler envs and the evaluation's).  A handler only
+    reports; it changes no number.
+    """
+    text = message.strip()
+    if text not in _MUJOCO_SEEN:
+        _MUJOCO_SEEN.add(text)
+        print(f"warning: mujoco: {text}", file=sys.stderr)
+
+
+mujoco.set_mju_user_warning(_mujoco_warning)
 
 
 def make_env(task: Task) -> gym.Env:

@@ -46,3 +46,30 @@ def test_evaluate_runs_exactly_n_episodes_independent_of_env_count():
     assert len(ev.lengths) == 7
     ev3 = evaluate(Sampler(task, num_envs=3), pol.actor(deterministic=True), 7, seed=0)
     assert len(ev3.lengths) == 7
+
+
+def test_a_mujoco_warning_is_printed_once_on_stderr_and_not_logged_to_a_file(
+    tmp_path, monkeypatch, capfd
+):
+    """HalfCheetah's XML warns at every compile; a sweep log got 32 copies a run before."""
+    import mujoco
+
+    from imitate import envs
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(envs, "_MUJOCO_SEEN", set())
+    for _ in range(3):
+        envs.make_raw_env(TASKS["halfcheetah"])
+    model = mujoco.MjModel.from_xml_string(
+        '<mujoco><worldbody><body><joint type="slide"/><geom size="1"/></body></worldbody></mujoco>'
+    )
+    data = mujoco.MjData(model)
+    data.qvel[0] = np.nan
+    mujoco.mj_step(model, data)  # a runtime warning takes the same path
+    out, err = capfd.readouterr()
+    lines = err.splitlines()
+    assert out == ""
+    assert sum("settotalmass" in line for line in lines) == 1
+    assert any(line.startswith("warning: mujoco: Nan, Inf or huge value in QVEL") for line in lines)
+    assert all(line.startswith("warning: mujoco: ") for line in lines)
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
