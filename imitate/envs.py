@@ -23,10 +23,10 @@ _MUJOCO_SEEN: set[str] = set()
 def _mujoco_warning(message: str) -> None:
     """Print each distinct MuJoCo warning once per process, on stderr.
 
-    MuJoCo's default handler prints to stdout and appends to ``MUJOCO_LOG.TXT`` in the working
-    directory, once per compiled model: Gymnasium's HalfCheetah XML alone gave 32 identical
-    ``settotalmass`` lines a run (16 sampler envs and the evaluation's).  A handler only
-    reports; it changes no number.
+    MuJoCo's default handler prints every warning and appends it to ``MUJOCO_LOG.TXT`` in the
+    working directory, once per compiled model: Gymnasium's HalfCheetah XML filled a sweep log
+    with one identical ``settotalmass`` warning per env built.  A handler only reports; it
+    changes no number.
     """
     text = message.strip()
     if text not in _MUJOCO_SEEN:
