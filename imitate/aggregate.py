@@ -64,6 +64,25 @@ def matrix(sc: pd.DataFrame, tasks: list[str] | None = None) -> tuple[np.ndarray
     return (np.stack([c[:n] for c in cols], axis=1) if n else np.zeros((0, 0))), tasks
 
 
+def _intervals(score_dict: dict[str, Any], func: Any, seed: int) -> tuple[dict, dict]:
+    """``rly.get_interval_estimates`` made reproducible: the same seed, the same intervals.
+
+    rliable's bootstraps (``StratifiedBootstrap.update_indices``, ``StratifiedIndependent
+    Bootstrap._get_indices``) draw from numpy's global RNG and ignore ``random_state``, so the
+    intervals changed from one report to the next.  The global RNG is seeded for the call and
+    restored after it.
+    """
+    from rliable import library as rly
+
+    saved = np.random.get_state()
+    np.random.seed(seed)
+    try:
+        return rly.get_interval_estimates(score_dict, func, reps=REPS,
+                                          random_state=np.random.RandomState(seed))  # fmt: skip
+    finally:
+        np.random.set_state(saved)
+
+
 def _aggregate(x: np.ndarray) -> np.ndarray:
     from rliable import metrics
 
@@ -73,17 +92,13 @@ def _aggregate(x: np.ndarray) -> np.ndarray:
 
 def aggregate_table(sc: pd.DataFrame, seed: int = 0) -> pd.DataFrame:
     """Per block, algorithm and level: run and task counts, each metric with its 95% CI."""
-    from rliable import library as rly
-
     rows = []
     for (block, algo, lev), g in sc.groupby(["block", "algo", "level"], sort=False):
         x, tasks = matrix(g)
         row: dict[str, Any] = {"block": block, "level": lev, "algo": algo,
                                "tasks": len(tasks), "runs_per_task": len(x)}  # fmt: skip
         if len(x) >= 2:
-            point, ci = rly.get_interval_estimates(
-                {algo: x}, _aggregate, reps=REPS, random_state=np.random.RandomState(seed)
-            )
+            point, ci = _intervals({algo: x}, _aggregate, seed)
             for i, m in enumerate(METRICS):
                 row[m] = float(point[algo][i])
                 row[f"{m} CI"] = f"[{ci[algo][0, i]:.3f}, {ci[algo][1, i]:.3f}]"
@@ -106,7 +121,6 @@ def _ordered(df: pd.DataFrame, last: str) -> pd.DataFrame:
 
 def improvement_table(sc: pd.DataFrame, seed: int = 0) -> pd.DataFrame:
     """P(GAIL > X) with its 95% CI, per block, level and other algorithm, on shared tasks."""
-    from rliable import library as rly
     from rliable import metrics
 
     rows = []
@@ -122,9 +136,7 @@ def improvement_table(sc: pd.DataFrame, seed: int = 0) -> pd.DataFrame:
                    "tasks": len(tasks), "runs_per_task": n}  # fmt: skip
             if n >= 2:
                 pair = {"p": (x[:n], y[:n])}
-                point, ci = rly.get_interval_estimates(
-                    pair, metrics.probability_of_improvement, reps=REPS,
-                    random_state=np.random.RandomState(seed))  # fmt: skip
+                point, ci = _intervals(pair, metrics.probability_of_improvement, seed)
                 lo, hi = np.ravel(ci["p"])[:2]
                 row["P(improvement)"] = float(np.ravel(point["p"])[0])
                 row["CI"] = f"[{lo:.3f}, {hi:.3f}]"
@@ -157,9 +169,7 @@ def aggregate_figure(sc: pd.DataFrame, plt: Any, seed: int = 0) -> Any | None:
                 yv = i + 0.15 * (j - 1.5)
                 est = float(_aggregate(x)[2])
                 if len(x) >= 2:
-                    _, ci = rly.get_interval_estimates(
-                        {algo: x}, lambda s: np.array([_aggregate(s)[2]]), reps=REPS,
-                        random_state=np.random.RandomState(seed))  # fmt: skip
+                    _, ci = _intervals({algo: x}, lambda s: np.array([_aggregate(s)[2]]), seed)
                     ax.plot(ci[algo][:, 0], [yv, yv], color=colors[algo], lw=4, alpha=0.6)
                 ax.plot([est], [yv], "|", color=colors[algo], ms=10,
                         label=algo.upper() if i == 0 else None)  # fmt: skip

@@ -53,3 +53,31 @@ def test_intervals_from_rliable_and_single_runs_get_none():
     better = aggregate.improvement_table(sc).set_index(["block", "pair"])
     assert better.loc[("classic control", "GAIL > BC")]["P(improvement)"] == 1.0
     assert better.loc[("MuJoCo", "GAIL > BC")]["CI"] == "one run per task: no interval"
+
+
+def test_intervals_are_the_same_whatever_numpys_global_rng_holds():
+    # rliable's bootstraps draw from np.random, not random_state: the report's intervals
+    # changed between two reports of the same runs until the global RNG was seeded per call.
+    pytest.importorskip("rliable")
+    rng = np.random.default_rng(1)
+    rows = [
+        (t, a, 1, s, 0.0, float(BOUNDS[t][0] + rng.uniform(0, 1) * (BOUNDS[t][1] - BOUNDS[t][0])))
+        for t in ("cartpole", "acrobot")
+        for s in range(7)
+        for a in ("gail", "bc")
+    ]
+    sc = aggregate.scores(_runs(rows), BOUNDS, SIZES)
+    np.random.seed(123)
+    first = (aggregate.aggregate_table(sc), aggregate.improvement_table(sc))
+    after_first = np.random.get_state()[1].copy()
+    np.random.seed(456)
+    second = (aggregate.aggregate_table(sc), aggregate.improvement_table(sc))
+    pd.testing.assert_frame_equal(first[0], second[0])
+    pd.testing.assert_frame_equal(first[1], second[1])
+    np.random.seed(123)
+    assert (np.random.get_state()[1] == after_first).all()  # the caller's RNG state is kept
+    other = aggregate.aggregate_table(sc, seed=1).set_index(["block", "algo"])
+    assert (
+        other.loc[("classic control", "bc")]["IQM CI"]
+        != (first[0].set_index(["block", "algo"]).loc[("classic control", "bc")]["IQM CI"])
+    )
