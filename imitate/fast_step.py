@@ -15,6 +15,7 @@ byte for byte (resets and falls included), and ``tests/test_golden.py`` whole ru
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import gymnasium
@@ -33,19 +34,24 @@ def _sum(x: np.ndarray) -> np.floating:
     return np.add.reduce(x, axis=None)
 
 
+def _clip(x: np.ndarray, lo: float, hi: float) -> np.ndarray:
+    """``np.clip(x, lo, hi)`` of a float array: its ufunc is min(max(x, lo), hi), NaN kept."""
+    return np.minimum(np.maximum(x, lo), hi)
+
+
 def _simulate(env: gymnasium.Env) -> Callable[[np.ndarray], None]:
     """``MujocoEnv.do_simulation(action, frame_skip)``: the shape check, ctrl, mj_step, rne."""
     model, data, n = env.model, env.data, env.frame_skip
-    shape = (model.nu,)
+    shape, ctrl = (model.nu,), data.ctrl
+    step, rne = mujoco.mj_step, mujoco.mj_rnePostConstraint
 
     def simulate(action: np.ndarray) -> None:
-        if np.shape(action) != shape:
-            raise ValueError(
-                f"Action dimension mismatch. Expected {shape}, found {np.shape(action)}"
-            )
-        data.ctrl[:] = action
-        mujoco.mj_step(model, data, nstep=n)
-        mujoco.mj_rnePostConstraint(model, data)
+        got = action.shape if type(action) is np.ndarray else np.shape(action)
+        if got != shape:
+            raise ValueError(f"Action dimension mismatch. Expected {shape}, found {got}")
+        ctrl[:] = action
+        step(model, data, n)
+        rne(model, data)
 
     return simulate
 
@@ -56,6 +62,7 @@ def _hopper_or_walker(env: gymnasium.Env) -> StepFn:
     They differ only in the healthy check: Hopper's also bounds every state but x and z.
     """
     data, simulate, dt = env.data, _simulate(env), env.dt
+    qpos, qvel = data.qpos, data.qvel  # views of MjData's buffers, which resets write in place
     w_fwd, w_ctrl, w_alive = env._forward_reward_weight, env._ctrl_cost_weight, env._healthy_reward
     lo_s, hi_s = getattr(env, "_healthy_state_range", (-np.inf, np.inf))
     lo_z, hi_z = env._healthy_z_range
@@ -64,16 +71,16 @@ def _hopper_or_walker(env: gymnasium.Env) -> StepFn:
     hopper = hasattr(env, "_healthy_state_range")
 
     def step(action: np.ndarray) -> tuple[np.ndarray, float, bool]:
-        x_before = data.qpos[0]
+        x_before = qpos[0]
         simulate(action)
-        qpos, qvel = data.qpos, data.qvel
         x_velocity = (qpos[0] - x_before) / dt
-        obs = np.concatenate((qpos[skip:], np.clip(qvel, -10, 10)))
-        z, angle = qpos[1:3]
+        obs = np.concatenate((qpos[skip:], _clip(qvel, -10.0, 10.0)))
+        z, angle = qpos[1], qpos[2]
         healthy = (lo_z < z < hi_z) and (lo_a < angle < hi_a)
-        if hopper:
-            state = np.concatenate((qpos, qvel))[2:]
-            healthy = healthy and bool(np.all(np.logical_and(lo_s < state, state < hi_s)))
+        if hopper and healthy:
+            # np.all(lo < state < hi) over state_vector()[2:]: the same comparisons, made on
+            # Python floats (a tenth of the time of numpy's on ten numbers)
+            healthy = all(lo_s < x < hi_s for x in qpos.tolist()[2:] + qvel.tolist())
         # healthy * w_alive: the same float whether healthy is a bool or numpy's bool
         reward = (w_fwd * x_velocity + healthy * w_alive) - w_ctrl * _sum(np.square(action))
         return obs, reward, (not healthy) and stop
@@ -84,15 +91,15 @@ def _hopper_or_walker(env: gymnasium.Env) -> StepFn:
 def _half_cheetah(env: gymnasium.Env) -> StepFn:
     """``HalfCheetah-v5``'s step (``half_cheetah_v5.HalfCheetahEnv.step``); never terminates."""
     data, simulate, dt = env.data, _simulate(env), env.dt
+    qpos, qvel = data.qpos, data.qvel
     w_fwd, w_ctrl = env._forward_reward_weight, env._ctrl_cost_weight
     skip = int(env._exclude_current_positions_from_observation)
 
     def step(action: np.ndarray) -> tuple[np.ndarray, float, bool]:
-        x_before = data.qpos[0]
+        x_before = qpos[0]
         simulate(action)
-        qpos = data.qpos
         x_velocity = (qpos[0] - x_before) / dt
-        obs = np.concatenate((qpos[skip:], data.qvel))
+        obs = np.concatenate((qpos[skip:], qvel))
         return obs, w_fwd * x_velocity - w_ctrl * _sum(np.square(action)), False
 
     return step
@@ -101,15 +108,15 @@ def _half_cheetah(env: gymnasium.Env) -> StepFn:
 def _reacher(env: gymnasium.Env) -> StepFn:
     """``Reacher-v5``'s step (``reacher_v5.ReacherEnv.step``); never terminates."""
     data, simulate = env.data, _simulate(env)
+    qpos, qvel, xpos = data.qpos, data.qvel, data.xpos
     w_dist, w_ctrl = env._reward_dist_weight, env._reward_control_weight
     tip, target = env.model.body("fingertip").id, env.model.body("target").id
 
     def step(action: np.ndarray) -> tuple[np.ndarray, float, bool]:
         simulate(action)
-        qpos, xpos = data.qpos, data.xpos
         vec = xpos[tip] - xpos[target]
         theta = qpos[:2]
-        obs = np.concatenate([np.cos(theta), np.sin(theta), qpos[2:], data.qvel[:2], vec[:2]])
+        obs = np.concatenate([np.cos(theta), np.sin(theta), qpos[2:], qvel[:2], vec[:2]])
         # np.linalg.norm of a float 1-d vector is sqrt(x.dot(x)), without its checks
         reward = -np.sqrt(vec.dot(vec)) * w_dist + -_sum(np.square(action)) * w_ctrl
         return obs, reward, False
@@ -120,6 +127,7 @@ def _reacher(env: gymnasium.Env) -> StepFn:
 def _ant(env: gymnasium.Env) -> StepFn:
     """``Ant-v5``'s step (``ant_v5.AntEnv.step``)."""
     data, simulate, dt = env.data, _simulate(env), env.dt
+    qpos, qvel, xpos, cfrc_ext = data.qpos, data.qvel, data.xpos, data.cfrc_ext
     w_fwd, w_ctrl, w_alive = env._forward_reward_weight, env._ctrl_cost_weight, env._healthy_reward
     w_contact = env._contact_cost_weight
     lo_c, hi_c = env._contact_force_range
@@ -132,15 +140,16 @@ def _ant(env: gymnasium.Env) -> StepFn:
     cfrc = env._include_cfrc_ext_in_observation
 
     def step(action: np.ndarray) -> tuple[np.ndarray, float, bool]:
-        xy_before = data.xpos[body, :2].copy()
+        # Gymnasium divides the xy displacement by dt and keeps x: the same x, elementwise
+        x_before = xpos[body, 0]
         simulate(action)
-        qpos, qvel = data.qpos, data.qvel
-        x_velocity = ((data.xpos[body, :2] - xy_before) / dt)[0]
-        contact = np.clip(data.cfrc_ext, lo_c, hi_c)
-        parts = (qpos[skip:], qvel, contact[1:].flatten()) if cfrc else (qpos[skip:], qvel)
+        x_velocity = (xpos[body, 0] - x_before) / dt
+        contact = _clip(cfrc_ext, lo_c, hi_c)
+        parts = (qpos[skip:], qvel, contact[1:].ravel()) if cfrc else (qpos[skip:], qvel)
         obs = np.concatenate(parts)
-        state = np.concatenate((qpos, qvel))
-        healthy = np.isfinite(state).all() and lo_z <= state[2] <= hi_z
+        # np.isfinite(state_vector()).all(), on Python floats; then z = state_vector()[2]
+        finite = all(map(math.isfinite, qpos.tolist())) and all(map(math.isfinite, qvel.tolist()))
+        healthy = finite and lo_z <= qpos[2] <= hi_z
         rewards = x_velocity * w_fwd + healthy * w_alive
         costs = w_ctrl * _sum(np.square(action)) + w_contact * _sum(np.square(contact))
         return obs, rewards - costs, (not healthy) and stop

@@ -152,7 +152,10 @@ class Sampler:
         act_buf = np.zeros((n_envs, horizon, *act_shape), act_dtype)
         rew_buf = np.zeros((n_envs, horizon), np.float64)
         cur = np.zeros((n_envs, obs_dim), np.float32)
-        t = np.zeros(n_envs, np.int64)
+        # per-env row views and Python-int step counters: the hot loop below indexes them
+        # with Python ints, a third of the time of indexing the arrays with numpy's
+        obs_rows, act_rows, rew_rows, cur_rows = (list(b) for b in (obs_buf, act_buf, rew_buf, cur))
+        t = [0] * n_envs
         active = np.zeros(n_envs, bool)
         out: list[tuple[int, int, bool, np.ndarray]] = []  # (env, length, terminated, final)
         pieces: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
@@ -166,7 +169,7 @@ class Sampler:
             # Project what the running episodes will still add (at the mean finished length),
             # so the batch overshoots ``min_steps`` by about one episode, not one per env.
             mean_len = done_len[0] / done_len[1] if done_len[1] else horizon
-            pending = np.maximum(mean_len - t[active], 1.0).sum()
+            pending = np.maximum(mean_len - np.array(t, np.int64)[active], 1.0).sum()
             return steps + pending < min_steps
 
         def start(i: int, first: bool) -> None:
@@ -183,21 +186,19 @@ class Sampler:
         while active.any():
             idx = np.flatnonzero(active)
             acts = actor(cur[idx], rng)
-            for j, i in enumerate(idx):
-                a = acts[j]
+            for a, i in zip(acts, idx.tolist(), strict=True):
                 ti = t[i]
-                obs_buf[i, ti] = cur[i]
-                act_buf[i, ti] = a
-                if fast[i] is not None:
-                    o, r, term = fast[i](a)
+                obs_rows[i][ti] = cur_rows[i]
+                act_rows[i][ti] = a
+                if (step := fast[i]) is not None:
+                    o, r, term = step(a)
                 else:
                     o, r, term, _, _ = envs[i].step(a if not task.discrete else int(a))
-                rew_buf[i, ti] = r
-                cur[i] = o
-                t[i] = ti + 1
+                rew_rows[i][ti] = r
+                cur_rows[i][:] = o
+                t[i] = n = ti + 1
                 steps += 1
-                if term or ti + 1 >= horizon:
-                    n = ti + 1
+                if term or n >= horizon:
                     pieces.append(
                         (obs_buf[i, :n].copy(), act_buf[i, :n].copy(), rew_buf[i, :n].copy())
                     )

@@ -68,3 +68,36 @@ def test_a_wrong_action_shape_is_refused_as_env_step_refuses_it():
     env.reset(seed=0)
     with pytest.raises(ValueError, match="Action dimension mismatch"):
         fast_step(env)(np.zeros(4))
+
+
+@pytest.mark.parametrize("name", ("hopper", "walker", "ant"))
+def test_the_healthy_checks_agree_with_env_step_at_their_edges(name):
+    # random actions rarely reach Hopper's state bound or a non-finite state: set them
+    task = get_task(name)
+    ref, env = make_raw_env(task), make_raw_env(task)
+    step = fast_step(env)
+    # MuJoCo resets a non-finite state in mj_step, so "nan" and "inf" only check agreement
+    cases = {"fast joint": (-1, 150.0), "slow joint": (-1, -150.0), "just inside": (-1, 60.0),
+             "nan": (0, np.nan), "inf": (2, np.inf), "low z": ("z", 0.05),
+             "high z": ("z", 2.5)}  # fmt: skip
+    terms = {}
+    for label, (where, value) in cases.items():
+        for e in (ref, env):
+            e.reset(seed=5)
+            qpos, qvel = e.unwrapped.data.qpos.copy(), e.unwrapped.data.qvel.copy()
+            if where == "z":
+                qpos[1 if name != "ant" else 2] = value
+            else:
+                qvel[where] = value
+            e.unwrapped.set_state(qpos, qvel)
+        a = np.zeros(task.act_dim)
+        o_ref, r_ref, term_ref, _, _ = ref.step(a)
+        o, r, term = step(a)
+        assert o.tobytes() == o_ref.tobytes(), (name, label)
+        assert np.float64(r).tobytes() == np.float64(r_ref).tobytes(), (name, label)
+        assert bool(term) == bool(term_ref), (name, label)
+        terms[label] = bool(term)
+    # each check is reached from both sides: Hopper's state bound (Walker has none), the z range
+    ended = {"hopper": {"fast joint", "slow joint", "low z"}, "walker": {"low z", "high z"},
+             "ant": {"high z"}}[name]  # fmt: skip
+    assert {label for label, term in terms.items() if term} == ended
