@@ -107,6 +107,13 @@ def run_all_cmd(
             "instead of one task's whole block after another."
         ),
     ] = False,
+    report: Annotated[
+        bool,
+        typer.Option(
+            help="Write the report when the sweep ends. --no-report where several run-all "
+            "processes share one results directory: run `imitate report` once after."
+        ),
+    ] = True,
 ) -> None:
     """Run the whole pipeline: missing experts, datasets, then every run of the grid."""
     import os
@@ -170,7 +177,10 @@ def run_all_cmd(
         typer.echo(f"{r['task']:12} {r['trajectories']:4} {algo:12} {r['runs']:4} {ours:>18} "
                    f"{theirs:>18} {band:>9}  {inside}")  # fmt: skip
     root = sweep.get_preset(preset).root  # runs, runs-quick, ...
-    info = write_report(results, results / root.replace("runs", "report", 1), root)
+    # A sweep stopped at --until by a kill mid-report leaves a half-written report; with
+    # --no-report, parallel sweeps leave results/report alone and it is written once, after.
+    out = results / root.replace("runs", "report", 1)
+    info = write_report(results, out, root) if report else None
     typer.echo(f"sweep finished in {time.monotonic() - t0:.0f}s: {counts['done']} ran, "
                f"{counts['skipped']} already done, {counts['failed']} failed, "
                f"{counts['locked']} left to another sweep")  # fmt: skip
@@ -179,8 +189,13 @@ def run_all_cmd(
                    f"{counts['deferred']} not started. Commit the checkpoints (git add -f "
                    f"$(imitate in-flight --results {results}) && git add -A {results} && git "
                    "commit) and rerun this command to resume, on any machine.")  # fmt: skip
-    typer.echo(f"report of {info['runs']} runs, with the paper's numbers beside ours: "
-               f"{info['out']}/README.md")  # fmt: skip
+    if info is not None:
+        typer.echo(f"report of {info['runs']} runs, with the paper's numbers beside ours: "
+                   f"{info['out']}/README.md")  # fmt: skip
+    else:
+        flags = "" if root == "runs" else f" --runs {root} --out {out}"
+        typer.echo(f"--no-report: {out} not written; `imitate report --results {results}"
+                   f"{flags}` writes it")  # fmt: skip
     if counts["failed"]:
         raise ImitateError(f"{counts['failed']} jobs failed (see failed.json); rerun to retry")
 

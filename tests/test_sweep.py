@@ -553,3 +553,23 @@ def test_dataset_staleness_names_the_first_reason_and_keeps_brought_datasets(car
     assert sweep.dataset_staleness("cartpole", results, expert_pending=True) is None
     (d / "demos.npz").unlink()
     assert sweep.dataset_staleness("cartpole", results, expert_pending=True) == "no dataset"
+
+
+def test_no_report_leaves_the_report_to_one_later_command(tmp_path, cartpole_results):
+    # Two run-all processes sharing a results directory would both write its report, and one
+    # killed at --until leaves it half written; --no-report skips it, `imitate report` after.
+    res = _setup(tmp_path / "res", cartpole_results)
+    args = ["run-all", "--tasks", "cartpole", "--algos", "bc", "--preset", "smoke",
+            "--jobs", "1", "--results", str(res)]  # fmt: skip
+    out = CliRunner().invoke(app, [*args, "--no-report"])
+    assert out.exit_code == 0, out.output
+    assert len(list(res.glob("runs-smoke/cartpole/bc/*/*/eval.json"))) == 2
+    assert not (res / "report-smoke").exists()
+    hint = f"imitate report --results {res} --runs runs-smoke --out {res / 'report-smoke'}"
+    assert hint in out.output
+    again = CliRunner().invoke(app, ["report", *hint.split()[2:]])
+    assert again.exit_code == 0, again.output
+    assert "cartpole,1,bc,0.0,1," in (res / "report-smoke/table3.csv").read_text()
+    out = CliRunner().invoke(app, args)  # the default still writes it, here all runs done
+    assert out.exit_code == 0 and "already done" in out.output
+    assert (res / "report-smoke/README.md").is_file()
