@@ -44,9 +44,11 @@ def _first_k(results: Path, task: Task, k: int) -> str:
 
 
 def _rollouts(ev: dict[str, Any], horizon: int) -> str:
-    """The evaluation rollouts: how many reach the horizon, and the spread of the others."""
+    """The evaluation rollouts: their median, how many reach the horizon, the others' spread."""
     rets, lens = np.asarray(ev["returns"]), np.asarray(ev.get("lengths", []))
-    line = f"eval {ev['mean']:.2f} +/- {ev['std']:.2f} over {len(rets)} rollouts"
+    # the median beside the mean: a few failed rollouts (a fall, a flip) pull the mean alone
+    line = (f"eval {ev['mean']:.2f} +/- {ev['std']:.2f} over {len(rets)} rollouts"
+            f" (median {np.median(rets):.1f})")  # fmt: skip
     if len(lens) != len(rets):
         return line
     full = lens >= horizon

@@ -73,6 +73,8 @@ def test_diagnose_gives_the_cell_the_runs_and_their_curves_exactly(tmp_path):
     assert lines[3] == ("- dataset: the first 4 trajectories return 3500.0, 1200.0, "
                         "3600.0, 3400.0 (mean 2925.00); 3 of 4 run 1000 steps, the shortest "
                         "600")  # fmt: skip
+    # the median of 48 x 3600 and two short rollouts is 3600
+    assert "over 50 rollouts (median 3600.0); 48 reach 1000 steps" in text
     assert (f"- seed-0 (trained by abcdef0 from 0): eval {m0:.2f} +/- " in text
             and "48 reach 1000 steps (returns 3600.0 to 3600.0, mean 3600.0), 2 end early "
                 "(lengths 30-90, returns 50.0 to 70.0)" in text)  # fmt: skip

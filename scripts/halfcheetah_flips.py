@@ -1,0 +1,104 @@
+"""How HalfCheetah's low evaluation rollouts fail: ``python scripts/halfcheetah_flips.py``.
+
+Replays the 50 deterministic evaluation rollouts of each finished HalfCheetah run of ``--algos``
+(the run's policy, sampler and evaluation seed, so each return equals its ``eval.json`` entry;
+the script stops if one does not) and writes ``results/report/halfcheetah_flips.md``: per run,
+how many rollouts spend steps with the torso upside down and when they turn over, the mean
+return of those rollouts and of the others.  A cheetah on its back can still paddle forward, and
+HalfCheetah-v5 never ends an episode, so such a rollout runs its 1000 steps at a low return.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import torch
+
+from imitate.harness import load_policy
+from imitate.rollout import Batch, evaluate
+from imitate.runs import atomic_write_bytes
+from imitate.samplers import make_sampler
+from imitate.tables import markdown_table
+from imitate.tasks import get_task
+
+PITCH = 1
+"""HalfCheetah-v5's observation is qpos[1:] then qvel: column 1 is qpos[2], the torso's
+rotation about y (radians, 0 upright)."""
+
+
+def upside_down(batch: Batch) -> tuple[np.ndarray, np.ndarray]:
+    """Per rollout: the fraction of its steps with |pitch| > pi/2, and the first such step (-1)."""
+    flipped = np.abs(batch.obs[:, PITCH].astype(np.float64)) > np.pi / 2
+    frac, first = np.zeros(len(batch.lengths)), np.full(len(batch.lengths), -1, dtype=np.int64)
+    for i, (s, n) in enumerate(zip(batch.starts, batch.lengths, strict=True)):
+        f = flipped[s : s + n]
+        frac[i] = f.mean()
+        if f.any():
+            first[i] = int(np.argmax(f))
+    return frac, first
+
+
+def replay(run: Path) -> Batch:
+    """The run's deterministic evaluation rollouts, checked return for return against eval.json."""
+    cfg = json.loads((run / "config.json").read_text())
+    ev = json.loads((run / "eval.json").read_text())
+    task = get_task(cfg["task"])
+    policy, _ = load_policy(run / "policy.pt", task)
+    sampler = make_sampler(task, cfg["sampler"]["num_envs"], cfg["sampler"]["backend"])
+    batch = evaluate(sampler, policy.actor(deterministic=True), ev["episodes"], ev["seed"])
+    if not np.array_equal(batch.returns, np.asarray(ev["returns"])):
+        raise SystemExit(f"error: {run}: the replayed returns differ from its eval.json")
+    return batch
+
+
+def row(run: Path, batch: Batch) -> dict[str, object]:
+    """A table row: the run's mean and median, its upside-down rollouts against the rest."""
+    frac, first = upside_down(batch)
+    rets = batch.returns
+    over = frac > 0.5  # on its back for most of the episode
+    some = (frac > 0) & ~over
+
+    def mean(mask: np.ndarray) -> str:
+        return f"{rets[mask].mean():.1f}" if mask.any() else "-"
+
+    starts = first[over]
+    return {"run": run.as_posix(), "mean": f"{rets.mean():.1f}", "median": f"{np.median(rets):.1f}",
+            "on its back > half the steps": f"{int(over.sum())} of {len(rets)}",
+            "their mean": mean(over),
+            "they turn over at step": ", ".join(map(str, sorted(starts))) or "-",
+            "upside down briefly": int(some.sum()), "the others' mean": mean(~over)}  # fmt: skip
+
+
+def _order(run: Path) -> tuple[str, int, int]:
+    """Algorithm, then dataset size, then seed (``ALGO/trajs-K/seed-S``)."""
+    return run.parts[-3], int(run.parts[-2].split("-")[1]), int(run.name.split("-")[1])
+
+
+def main() -> None:
+    """Replay every finished HalfCheetah run of the given algorithms; write the table."""
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--algos", default="gail", help="comma-separated, e.g. gail,fem,gtal")
+    ap.add_argument("--results", type=Path, default=Path("results"))
+    args = ap.parse_args()
+    torch.set_num_threads(1)
+    root = args.results / "runs" / "halfcheetah"
+    found = [
+        p.parent for a in args.algos.split(",") for p in root.glob(f"{a}/trajs-*/seed-*/eval.json")
+    ]
+    runs = sorted((r for r in found if (r / "policy.pt").exists()), key=_order)
+    rows = [row(r, replay(r)) for r in runs]
+    text = ("# HalfCheetah: evaluation rollouts on the cheetah's back\n\n"
+            "`python scripts/halfcheetah_flips.py` (see its docstring): each finished run's 50 "
+            "deterministic evaluation rollouts replayed bit for bit; a step is upside down when "
+            "|pitch| > pi/2.\n\n" + markdown_table(pd.DataFrame(rows)) + "\n")  # fmt: skip
+    out = args.results / "report" / "halfcheetah_flips.md"
+    atomic_write_bytes(out, text.encode())
+    print(text)
+
+
+if __name__ == "__main__":
+    main()

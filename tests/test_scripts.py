@@ -1,0 +1,50 @@
+"""scripts/halfcheetah_flips.py: the upside-down count of each rollout, with exact answers."""
+
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+
+from imitate.rollout import Batch
+
+_PATH = Path(__file__).resolve().parents[1] / "scripts" / "halfcheetah_flips.py"
+_spec = importlib.util.spec_from_file_location("halfcheetah_flips", _PATH)
+flips = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(flips)
+
+
+def _batch(pitches: list[list[float]], rewards: list[float]) -> Batch:
+    """Rollouts of HalfCheetah's 17-d observation with the given pitch, one reward a step."""
+    lengths = np.array([len(p) for p in pitches])
+    n = int(lengths.sum())
+    obs = np.zeros((n, 17), np.float32)
+    obs[:, flips.PITCH] = np.concatenate(pitches)
+    r = np.concatenate([np.full(len(p), x) for p, x in zip(pitches, rewards, strict=True)])
+    return Batch(obs=obs, acts=np.zeros((n, 6)), rewards=r, time=np.zeros(n, np.int64),
+                 lengths=lengths, terminated=np.zeros(len(lengths), bool),
+                 final_obs=np.zeros((len(lengths), 17), np.float32))  # fmt: skip
+
+
+def test_upside_down_counts_the_steps_past_a_quarter_turn_either_way():
+    b = _batch([[0.0, 1.5, -1.5, 0.2], [0.1, 1.6, 3.0, -2.0], [0.0, -1.58, 0.0, 0.0]], [4, -1, 3])
+    frac, first = flips.upside_down(b)
+    # pi/2 = 1.5708: 1.5 is not past it, 1.6, 3.0, -2.0 and -1.58 are
+    np.testing.assert_array_equal(frac, [0.0, 0.75, 0.25])
+    np.testing.assert_array_equal(first, [-1, 1, 1])
+
+
+def test_row_separates_the_rollouts_on_their_back_from_the_others():
+    b = _batch([[0.0] * 4, [0.1, 1.6, 3.0, -2.0], [0.0, -1.58, 0.0, 0.0]], [4, -1, 3])
+    r = flips.row(Path("runs/halfcheetah/gail/trajs-4/seed-0"), b)
+    assert r["mean"] == "8.0" and r["median"] == "12.0"  # returns 16, -4, 12
+    assert r["on its back > half the steps"] == "1 of 3" and r["their mean"] == "-4.0"
+    assert r["they turn over at step"] == "1" and r["upside down briefly"] == 1
+    assert r["the others' mean"] == "14.0"
+
+
+def test_runs_are_ordered_by_algorithm_size_then_seed():
+    runs = [Path(p) for p in ("gail/trajs-25/seed-0", "gail/trajs-4/seed-10", "gail/trajs-4/seed-2",
+                              "fem/trajs-11/seed-0")]  # fmt: skip
+    want = ["fem/trajs-11/seed-0", "gail/trajs-4/seed-2", "gail/trajs-4/seed-10",
+            "gail/trajs-25/seed-0"]  # fmt: skip
+    assert [r.as_posix() for r in sorted(runs, key=flips._order)] == want
