@@ -31,8 +31,12 @@ rotation about y (radians, 0 upright)."""
 
 
 def upside_down(batch: Batch) -> tuple[np.ndarray, np.ndarray]:
-    """Per rollout: the fraction of its steps with |pitch| > pi/2, and the first such step (-1)."""
-    flipped = np.abs(batch.obs[:, PITCH].astype(np.float64)) > np.pi / 2
+    """Per rollout: the fraction of its steps upside down, and the first such step (-1: none).
+
+    Upside down is cos(pitch) < 0: the root's hinge is unbounded, so a cheetah that somersaults
+    and lands on its feet reads 2 pi, upright again.
+    """
+    flipped = np.cos(batch.obs[:, PITCH].astype(np.float64)) < 0
     frac, first = np.zeros(len(batch.lengths)), np.full(len(batch.lengths), -1, dtype=np.int64)
     for i, (s, n) in enumerate(zip(batch.starts, batch.lengths, strict=True)):
         f = flipped[s : s + n]
@@ -94,7 +98,7 @@ def main() -> None:
     text = ("# HalfCheetah: evaluation rollouts on the cheetah's back\n\n"
             "`python scripts/halfcheetah_flips.py` (see its docstring): each finished run's 50 "
             "deterministic evaluation rollouts replayed bit for bit; a step is upside down when "
-            "|pitch| > pi/2.\n\n" + markdown_table(pd.DataFrame(rows)) + "\n")  # fmt: skip
+            "cos(pitch) < 0.\n\n" + markdown_table(pd.DataFrame(rows)) + "\n")  # fmt: skip
     out = args.results / "report" / "halfcheetah_flips.md"
     atomic_write_bytes(out, text.encode())
     print(text)

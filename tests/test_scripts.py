@@ -25,12 +25,14 @@ def _batch(pitches: list[list[float]], rewards: list[float]) -> Batch:
                  final_obs=np.zeros((len(lengths), 17), np.float32))  # fmt: skip
 
 
-def test_upside_down_counts_the_steps_past_a_quarter_turn_either_way():
-    b = _batch([[0.0, 1.5, -1.5, 0.2], [0.1, 1.6, 3.0, -2.0], [0.0, -1.58, 0.0, 0.0]], [4, -1, 3])
+def test_upside_down_counts_the_steps_past_a_quarter_turn_either_way_modulo_a_whole_turn():
+    somersault = [0.0, 3.0, 2 * np.pi - 0.1, 2 * np.pi]
+    b = _batch([[0.0, 1.5, -1.5, 0.2], [0.1, 1.6, 3.0, -2.0], [0.0, -1.58, 0.0, 0.0], somersault],
+               [4, -1, 3, 4])  # fmt: skip
     frac, first = flips.upside_down(b)
-    # pi/2 = 1.5708: 1.5 is not past it, 1.6, 3.0, -2.0 and -1.58 are
-    np.testing.assert_array_equal(frac, [0.0, 0.75, 0.25])
-    np.testing.assert_array_equal(first, [-1, 1, 1])
+    # pi/2 = 1.5708: 1.5 is not past it, 1.6, 3.0, -2.0 and -1.58 are; a whole turn is upright
+    np.testing.assert_array_equal(frac, [0.0, 0.75, 0.25, 0.25])
+    np.testing.assert_array_equal(first, [-1, 1, 1, 1])
 
 
 def test_row_separates_the_rollouts_on_their_back_from_the_others():
