@@ -11,7 +11,6 @@ HalfCheetah-v5 never ends an episode, so such a rollout runs its 1000 steps at a
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 import numpy as np
@@ -20,7 +19,7 @@ import torch
 
 from imitate.harness import load_policy
 from imitate.rollout import Batch, evaluate
-from imitate.runs import atomic_write_bytes
+from imitate.runs import atomic_write_bytes, read_json
 from imitate.samplers import make_sampler
 from imitate.tables import markdown_table
 from imitate.tasks import get_task
@@ -48,8 +47,7 @@ def upside_down(batch: Batch) -> tuple[np.ndarray, np.ndarray]:
 
 def replay(run: Path) -> Batch:
     """The run's deterministic evaluation rollouts, checked return for return against eval.json."""
-    cfg = json.loads((run / "config.json").read_text())
-    ev = json.loads((run / "eval.json").read_text())
+    cfg, ev = read_json(run / "config.json"), read_json(run / "eval.json")
     task = get_task(cfg["task"])
     policy, _ = load_policy(run / "policy.pt", task)
     sampler = make_sampler(task, cfg["sampler"]["num_envs"], cfg["sampler"]["backend"])
