@@ -6,6 +6,8 @@ the script stops if one does not) and writes ``results/report/halfcheetah_flips.
 how many rollouts spend steps with the torso upside down and when they turn over, the mean
 return of those rollouts and of the others.  A cheetah on its back can still paddle forward, and
 HalfCheetah-v5 never ends an episode, so such a rollout runs its 1000 steps at a low return.
+A stale run (an older algorithm version or a resampled dataset, the rule Table 3 leaves it out
+by) is named and skipped.
 """
 
 from __future__ import annotations
@@ -19,10 +21,10 @@ import torch
 
 from imitate.harness import load_policy
 from imitate.rollout import Batch, evaluate
-from imitate.runs import atomic_write_bytes, read_json
+from imitate.runs import atomic_write_bytes, dataset_digest, read_json, recorded_staleness
 from imitate.samplers import make_sampler
 from imitate.tables import markdown_table
-from imitate.tasks import get_task
+from imitate.tasks import ALGO_VERSIONS, get_task
 
 PITCH = 1
 """HalfCheetah-v5's observation is qpos[1:] then qvel: column 1 is qpos[2], the torso's
@@ -75,6 +77,17 @@ def row(run: Path, batch: Batch) -> dict[str, object]:
             "upside down briefly": int(some.sum()), "the others' mean": mean(~over)}  # fmt: skip
 
 
+def staleness(run: Path, results: Path) -> str | None:
+    """Why a finished run is out of date (the rule of ``runs.recorded_staleness``), or None.
+
+    A stale run is not in its Table 3 cell, so its rollouts are left out of this table too.
+    """
+    cfg = read_json(run / "config.json")
+    return recorded_staleness(
+        cfg, ALGO_VERSIONS.get(cfg["algo"]), dataset_digest(results, cfg["task"])
+    )
+
+
 def _order(run: Path) -> tuple[str, int, int]:
     """Algorithm, then dataset size, then seed (``ALGO/trajs-K/seed-S``)."""
     return run.parts[-3], int(run.parts[-2].split("-")[1]), int(run.name.split("-")[1])
@@ -91,12 +104,19 @@ def main() -> None:
     found = [
         p.parent for a in args.algos.split(",") for p in root.glob(f"{a}/trajs-*/seed-*/eval.json")
     ]
-    runs = sorted((r for r in found if (r / "policy.pt").exists()), key=_order)
+    runs = []
+    for r in sorted((r for r in found if (r / "policy.pt").exists()), key=_order):
+        why = staleness(r, args.results)
+        if why:
+            print(f"skipped {r.as_posix()}: stale ({why})")
+        else:
+            runs.append(r)
     rows = [row(r, replay(r)) for r in runs]
+    table = markdown_table(pd.DataFrame(rows)) if rows else "No finished, current run."
     text = ("# HalfCheetah: evaluation rollouts on the cheetah's back\n\n"
             "`python scripts/halfcheetah_flips.py` (see its docstring): each finished run's 50 "
             "deterministic evaluation rollouts replayed bit for bit; a step is upside down when "
-            "cos(pitch) < 0.\n\n" + markdown_table(pd.DataFrame(rows)) + "\n")  # fmt: skip
+            "cos(pitch) < 0.\n\n" + table + "\n")  # fmt: skip
     out = args.results / "report" / "halfcheetah_flips.md"
     atomic_write_bytes(out, text.encode())
     print(text)

@@ -1,11 +1,15 @@
 """scripts/halfcheetah_flips.py: the upside-down count of each rollout, with exact answers."""
 
+import hashlib
 import importlib.util
+import json
+import sys
 from pathlib import Path
 
 import numpy as np
 
 from imitate.rollout import Batch
+from imitate.tasks import ALGO_VERSIONS
 
 _PATH = Path(__file__).resolve().parents[1] / "scripts" / "halfcheetah_flips.py"
 _spec = importlib.util.spec_from_file_location("halfcheetah_flips", _PATH)
@@ -50,3 +54,35 @@ def test_runs_are_ordered_by_algorithm_size_then_seed():
     want = ["fem/trajs-11/seed-0", "gail/trajs-4/seed-2", "gail/trajs-4/seed-10",
             "gail/trajs-25/seed-0"]  # fmt: skip
     assert [r.as_posix() for r in sorted(runs, key=flips._order)] == want
+
+
+def _run(results: Path, version: int, sha: str) -> Path:
+    """A finished HalfCheetah GAIL run recording the given algorithm version and dataset hash."""
+    run = results / "runs" / "halfcheetah" / "gail" / "trajs-4" / "seed-0"
+    run.mkdir(parents=True, exist_ok=True)
+    cfg = {"task": "halfcheetah", "algo": "gail", "algo_version": version,
+           "dataset": {"sha256": sha}}  # fmt: skip
+    (run / "config.json").write_text(json.dumps(cfg))
+    (run / "eval.json").write_text(json.dumps({"mean": 1.0, "std": 0.0}))
+    (run / "policy.pt").write_bytes(b"not a policy: a stale run is never loaded")
+    return run
+
+
+def test_a_stale_run_is_named_and_left_out_by_the_reports_rule(tmp_path, monkeypatch, capsys):
+    demos = tmp_path / "data" / "halfcheetah" / "demos.npz"
+    demos.parent.mkdir(parents=True)
+    demos.write_bytes(b"demos")
+    sha = hashlib.sha256(b"demos").hexdigest()
+    current = ALGO_VERSIONS["gail"]
+    run = _run(tmp_path, current, sha)
+    assert flips.staleness(run, tmp_path) is None
+    _run(tmp_path, current, "0" * 64)
+    assert flips.staleness(run, tmp_path) == "dataset resampled"
+    _run(tmp_path, current - 1, sha)
+    assert flips.staleness(run, tmp_path) == "older algorithm"
+    monkeypatch.setattr(sys, "argv", ["halfcheetah_flips.py", "--results", str(tmp_path)])
+    flips.main()  # the stale run's policy.pt is not a policy: replaying it would raise
+    out = capsys.readouterr().out
+    assert "skipped " in out and "stale (older algorithm)" in out
+    text = (tmp_path / "report" / "halfcheetah_flips.md").read_text()
+    assert "No finished, current run." in text and "seed-0" not in text
