@@ -14,7 +14,6 @@ from __future__ import annotations
 import hashlib
 import io
 import sys
-import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -149,8 +148,9 @@ def load_dataset(path: Path, task: Task) -> Dataset:
         with np.load(path, allow_pickle=False) as z:
             arrays = {a: z[a] for a in ARRAYS}
             name = str(z["task"])
-    except (OSError, ValueError, KeyError, zipfile.BadZipFile, EOFError) as e:
-        raise ImitateError(f"corrupt dataset {path}: {str(e).splitlines()[0]}") from None
+    except Exception as e:  # a damaged zip member also raises zlib.error or tokenize.TokenError
+        first = (str(e).splitlines() or [""])[0]
+        raise ImitateError(f"corrupt dataset {path}: {type(e).__name__}: {first}") from None
     if name != task.name:
         raise ImitateError(f"dataset {path} is for {name!r}, not {task.name!r}")
     obs, acts, lengths = arrays["obs"], arrays["acts"], arrays["lengths"]

@@ -10,9 +10,8 @@ writes, locks and the staleness rule live below it, in the torch-free ``runs``.
 from __future__ import annotations
 
 import io
-import pickle
 import time
-import zipfile
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -72,16 +71,13 @@ def _load_torch(path: Path) -> dict[str, Any]:
     if not path.is_file():
         raise ImitateError(f"missing file: {path}")
     try:
-        blob = torch.load(path, map_location="cpu", weights_only=True)
-    except (
-        RuntimeError,
-        EOFError,
-        OSError,
-        pickle.UnpicklingError,
-        zipfile.BadZipFile,
-        ValueError,
-    ) as e:
-        raise ImitateError(f"corrupt file {path}: {str(e).splitlines()[0]}") from None
+        # torch warns about odd pickle protocols in garbage before it fails; the error says enough
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            blob = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as e:  # on garbage torch.load raises nearly anything (Key/Index/struct...)
+        first = (str(e).splitlines() or [""])[0].split(". ")[0]
+        raise ImitateError(f"corrupt file {path}: {type(e).__name__}: {first}") from None
     if not isinstance(blob, dict):
         raise ImitateError(f"corrupt file {path}: not a dict")
     return blob

@@ -59,7 +59,10 @@ def final_observations(task: Task, results: Path) -> np.ndarray:
     data = load_dataset(d / "demos.npz", task)
     path = d / "final_obs.npy"
     if path.exists():
-        final = np.load(path, allow_pickle=False)
+        try:
+            final = np.load(path, allow_pickle=False)
+        except Exception as e:  # garbage raises ValueError, EOFError, OSError...
+            raise ImitateError(f"corrupt file {path}: {type(e).__name__}: {e}") from None
         if final.shape != (len(data.lengths), task.obs_dim):
             raise ImitateError(f"{path} has shape {final.shape}, expected "
                                f"({len(data.lengths)}, {task.obs_dim})")  # fmt: skip

@@ -29,8 +29,11 @@ def first_k_return(results: Path, task: str, k: int) -> float:
     path = results / "data" / task / "demos.npz"
     if not path.exists():
         return float("nan")
-    with np.load(path, allow_pickle=False) as z:
-        lengths, rewards = z["lengths"], z["rewards"]
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            lengths, rewards = z["lengths"], z["rewards"]
+    except Exception:  # a corrupt dataset leaves this cell blank; `imitate diagnose` names it
+        return float("nan")
     starts = np.concatenate([[0], np.cumsum(lengths)[:-1]])
     return float(np.add.reduceat(rewards, starts)[:k].mean())
 

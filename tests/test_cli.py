@@ -54,6 +54,17 @@ def test_corrupt_checkpoint_on_resume(tmp_path):
     assert ckpt.read_bytes() == b"not a checkpoint"  # nothing was overwritten
 
 
+# Garbage makes torch.load raise KeyError, IndexError, EOFError, struct.error or, after a
+# warning about an unknown pickle protocol, UnpicklingError: each must still be one line.
+@pytest.mark.parametrize(
+    "garbage", [b"hello", b"root:x:0:0:root:/root:/bin/bash\n", b"", b"]G", b"\x80\xa1junk"]
+)
+def test_garbage_policy_file(tmp_path, garbage):
+    bad = tmp_path / "policy.pt"
+    bad.write_bytes(garbage)
+    _fails(["evaluate", "hopper", "--policy", str(bad)], f"corrupt file {bad}")
+
+
 def test_bad_override(tmp_path):
     _fails(
         ["train-expert", "cartpole", "--set", "nonsense=1", "--results", str(tmp_path)],

@@ -210,6 +210,24 @@ def test_corrupt_dataset(tmp_path):
         load_dataset(path, TASKS["cartpole"])
 
 
+def test_every_damaged_byte_is_a_clear_error_or_a_valid_load(tmp_path):
+    # Damage inside a compressed member makes np.load raise zlib.error (and, in the header,
+    # tokenize.TokenError), not only the zip errors: each must become one ImitateError.
+    path = tmp_path / "d.npz"
+    save_dataset(path, _hand_dataset([40, 30], obs_dim=4))
+    good = path.read_bytes()
+    for i in range(0, len(good), 3):
+        path.write_bytes(good[:i] + bytes([good[i] ^ 0x5A]) + good[i + 1 :])
+        try:
+            load_dataset(path, TASKS["cartpole"])
+        except ImitateError:
+            pass
+    for n in range(0, len(good), 37):  # truncated copies too
+        path.write_bytes(good[:n])
+        with pytest.raises(ImitateError, match="corrupt dataset"):
+            load_dataset(path, TASKS["cartpole"])
+
+
 def test_dataset_of_another_task(tmp_path):
     save_dataset(tmp_path / "d.npz", _hand_dataset([5], obs_dim=4, task="acrobot"))
     with pytest.raises(ImitateError, match="is for 'acrobot', not 'cartpole'"):

@@ -181,3 +181,19 @@ def test_tensorboard_events_equal_progress_csv(cartpole_results, tmp_path):
         np.testing.assert_allclose([e.value for e in events], [float(r[key]) for r in rows],
                                    rtol=1e-6)  # float32 events  # fmt: skip
     assert [e.step for e in acc.Scalars("budget_eval_mean")] == [3]  # the last iteration
+
+
+@pytest.mark.parametrize("garbage", [b"", b"hello", b"\x93NUMPY\x01\x00junk"])
+def test_a_corrupt_final_obs_file_is_one_clear_error(tmp_path, garbage):
+    from imitate.demos import Dataset, save_dataset
+    from imitate.minari_io import final_observations
+    from imitate.runs import ImitateError
+
+    d = tmp_path / "data/cartpole"
+    d.mkdir(parents=True)
+    data = Dataset("cartpole", np.zeros((5, 4), np.float32), np.zeros(5, np.int64), np.ones(5),
+                   np.array([5]), np.array([True]), np.array([False]))  # fmt: skip
+    save_dataset(d / "demos.npz", data)
+    (d / "final_obs.npy").write_bytes(garbage)
+    with pytest.raises(ImitateError, match="corrupt file .*final_obs.npy"):
+        final_observations(TASKS["cartpole"], tmp_path)
