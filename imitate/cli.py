@@ -23,6 +23,7 @@ from imitate.cli_common import (
     TaskArg,
     TensorBoardOpt,
     clean_errors,
+    non_negative,
     positive,
     task_with_budget,
 )
@@ -83,6 +84,7 @@ def train_expert_cmd(
 ) -> None:
     """Train TASK's expert with the paper's TRPO on the true reward (resumes if interrupted)."""
     t = task_with_budget(task, iterations, batch_size)
+    non_negative("--seed", seed)
     from imitate.expert import train_expert
 
     record = train_expert(t, results, seed, iterations, batch_size, set_ or [], force, backend,
@@ -111,6 +113,7 @@ def evaluate_cmd(
     """Score a saved policy (or the uniform-random policy) on TASK by its true return."""
     t = get_task(task)
     positive("--episodes", episodes)
+    non_negative("--seed", seed)
     if random and policy is not None:
         raise ImitateError("--random and --policy exclude each other")
     import torch
@@ -168,6 +171,7 @@ def sample_data_cmd(
     """Sample TASK's expert dataset (stochastic expert) and the Table 1 figures."""
     t = get_task(task)
     positive("--trajectories", trajectories)
+    non_negative("--seed", seed)
     from imitate.demos import data_dir, load_dataset, sample_data, subsample
 
     if not show:

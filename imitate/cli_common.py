@@ -111,6 +111,12 @@ def positive(name: str, value: int | None) -> None:
         raise ImitateError(f"{name} must be positive, got {value}")
 
 
+def non_negative(name: str, value: int) -> None:
+    """Refuse a seed below 0 (numpy's generators take none, and ``seed--1`` is no run dir)."""
+    if value < 0:
+        raise ImitateError(f"{name} must be >= 0, got {value}")
+
+
 def parse_sizes(text: str) -> list[int]:
     """``--sizes 4,25``: positive dataset sizes (trajectories), comma-separated."""
     out = []

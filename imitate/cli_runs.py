@@ -18,6 +18,7 @@ from imitate.cli_common import (
     TensorBoardOpt,
     clean_errors,
     describe_until,
+    non_negative,
     parse_sizes,
     parse_until,
     positive,
@@ -47,6 +48,7 @@ def run_cmd(
 ) -> None:
     """Run one imitation run of ALGO on TASK's expert dataset (resumes if interrupted)."""
     t = task_with_budget(task, iterations, batch_size)
+    non_negative("--seed", seed)
     from imitate.imitation import run, run_dir
 
     record = run(t, algo, trajectories, seed, results, iterations, batch_size, causal_entropy,
@@ -122,6 +124,8 @@ def run_all_cmd(
 
     task_list = sweep.resolve_tasks(tasks)
     algo_list = [a.strip() for a in algos.split(",") if a.strip()]
+    if not algo_list:
+        raise ImitateError("no algorithms given")
     size_list = parse_sizes(sizes) if sizes is not None else None
     jobs_grid = sweep.grid(task_list, algo_list, preset, seeds, backend, size_list)  # validates
     positive("--jobs", jobs)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -62,6 +63,10 @@ class TRPOConfig:
             raise ValueError("max_kl and vf_max_kl must be positive")
         if self.causal_entropy < 0:
             raise ValueError(f"causal entropy weight must be >= 0, got {self.causal_entropy}")
+        if any(h <= 0 for h in self.hidden):
+            raise ValueError(f"hidden layer widths must be positive, got {list(self.hidden)}")
+        if not (0 <= self.gamma <= 1 and 0 <= self.lam <= 1):
+            raise ValueError(f"gamma and lam must be in [0, 1], got {self.gamma} and {self.lam}")
 
     @property
     def env_steps(self) -> int:
@@ -178,5 +183,7 @@ def apply_overrides(cfg: Any, overrides: list[str]) -> Any:
                 value = type(current)(raw)
         except ValueError:
             raise ValueError(f"bad value in override {item!r}") from None
+        if isinstance(value, float) and not math.isfinite(value):  # nan passes every range check
+            raise ValueError(f"bad value in override {item!r}: not a finite number")
         changes[key] = value
     return dataclasses.replace(cfg, **changes)

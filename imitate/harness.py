@@ -68,6 +68,8 @@ def load_policy(path: Path, task: Task | None = None) -> tuple[Policy, str]:
 
 
 def _load_torch(path: Path) -> dict[str, Any]:
+    if path.is_dir():
+        raise ImitateError(f"{path} is a directory, not a file")
     if not path.is_file():
         raise ImitateError(f"missing file: {path}")
     try:

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from imitate.algorithms import UnknownAlgorithm, resolve
+from imitate.config import BACKENDS
 from imitate.runs import (
     ImitateError,
 )
@@ -181,6 +182,8 @@ def grid(
         specs[spec.name] = spec
     if seeds is not None and seeds <= 0:
         raise ImitateError(f"--seeds must be positive, got {seeds}")
+    if backend not in BACKENDS:  # here, not when every job of the sweep fails on it
+        raise ImitateError(f"unknown backend {backend!r}; choose one of: {', '.join(BACKENDS)}")
     jobs = []
     for name in tasks:
         t = TASKS[name]

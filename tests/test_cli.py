@@ -65,6 +65,23 @@ def test_garbage_policy_file(tmp_path, garbage):
     _fails(["evaluate", "hopper", "--policy", str(bad)], f"corrupt file {bad}")
 
 
+def test_a_directory_for_a_policy_file(tmp_path):
+    _fails(["evaluate", "hopper", "--policy", str(tmp_path)], "is a directory, not a file")
+
+
+@pytest.mark.parametrize("cmd", [["run", "gail", "cartpole", "--trajectories", "1"],
+                                 ["train-expert", "cartpole"], ["sample-data", "cartpole"],
+                                 ["evaluate", "cartpole", "--random"]])  # fmt: skip
+def test_negative_seed_is_refused_before_anything_is_written(tmp_path, cmd):
+    _fails([*cmd, "--seed", "-1", "--results", str(tmp_path)], "--seed must be >= 0, got -1")
+    assert list(tmp_path.iterdir()) == []  # no seed--1 run directory
+
+
+def test_run_all_without_algorithms(tmp_path):
+    args = ["run-all", "--tasks", "cartpole", "--algos", " , ", "--dry-run"]
+    _fails([*args, "--results", str(tmp_path)], "no algorithms given")
+
+
 def test_bad_override(tmp_path):
     _fails(
         ["train-expert", "cartpole", "--set", "nonsense=1", "--results", str(tmp_path)],

@@ -49,7 +49,7 @@ ALLOWED = {
         "trpo",
     },  # fmt: skip
     "minari_io": {"demos", "envs", "harness", "rollout", "runs", "samplers", "tasks"},
-    "jobs": {"algorithms", "runs", "tasks", "imitation"},
+    "jobs": {"algorithms", "config", "runs", "tasks", "imitation"},
     "timings": set(),
     "jobstate": {"algorithms", "jobs", "runs", "tasks", "timings"},
     "executors": {"expert", "harness", "imitation", "jobs", "jobstate", "runs", "tasks"},

@@ -103,3 +103,19 @@ def test_overrides_are_typed_and_checked():
         config.apply_overrides(config.TRPOConfig(), ["no_such_field=1"])
     with pytest.raises(ValueError):
         config.apply_overrides(config.TRPOConfig(), ["max_kl"])
+
+
+@pytest.mark.parametrize(
+    "item, match",
+    [
+        ("max_kl=nan", "not a finite number"),  # nan passes `max_kl <= 0`
+        ("gamma=inf", "not a finite number"),
+        ("hidden=-5", "widths must be positive"),  # torch would raise deep inside make_policy
+        ("hidden=64,0", "widths must be positive"),
+        ("gamma=1.5", r"must be in \[0, 1\]"),
+        ("lam=-0.1", r"must be in \[0, 1\]"),
+    ],
+)
+def test_impossible_overrides_are_refused(item, match):
+    with pytest.raises(ValueError, match=match):
+        config.apply_overrides(config.TRPOConfig(), [item])

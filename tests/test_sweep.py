@@ -45,6 +45,8 @@ def test_bad_grid_options():
         sweep.resolve_tasks("cartpole,pong")
     with pytest.raises(ImitateError, match="--seeds must be positive"):
         sweep.grid(["cartpole"], ["gail"], "paper", seeds=0)
+    with pytest.raises(ImitateError, match="unknown backend 'mujoco'"):
+        sweep.grid(["cartpole"], ["gail"], "paper", backend="mujoco")
 
 
 def _evals(results: Path) -> dict[str, str]:
