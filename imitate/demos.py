@@ -27,6 +27,7 @@ from imitate.runs import (
     ImitateError,
     atomic_write_bytes,
     clean_stale_tmp,
+    corrupt,
     ensure_writable,
     file_sha256,
     provenance,
@@ -149,8 +150,7 @@ def load_dataset(path: Path, task: Task) -> Dataset:
             arrays = {a: z[a] for a in ARRAYS}
             name = str(z["task"])
     except Exception as e:  # a damaged zip member also raises zlib.error or tokenize.TokenError
-        first = (str(e).splitlines() or [""])[0]
-        raise ImitateError(f"corrupt dataset {path}: {type(e).__name__}: {first}") from None
+        raise corrupt(path, e, "dataset") from None
     if name != task.name:
         raise ImitateError(f"dataset {path} is for {name!r}, not {task.name!r}")
     obs, acts, lengths = arrays["obs"], arrays["acts"], arrays["lengths"]

@@ -28,6 +28,7 @@ from imitate.runs import (
     CSVLog,
     ImitateError,
     atomic_write_bytes,
+    corrupt,
     ensure_writable,
     is_done,
     provenance,
@@ -78,8 +79,7 @@ def _load_torch(path: Path) -> dict[str, Any]:
             warnings.simplefilter("ignore")
             blob = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as e:  # on garbage torch.load raises nearly anything (Key/Index/struct...)
-        first = (str(e).splitlines() or [""])[0].split(". ")[0]
-        raise ImitateError(f"corrupt file {path}: {type(e).__name__}: {first}") from None
+        raise corrupt(path, e) from None
     if not isinstance(blob, dict):
         raise ImitateError(f"corrupt file {path}: not a dict")
     return blob

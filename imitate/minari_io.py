@@ -31,7 +31,7 @@ from imitate.demos import (
 )
 from imitate.envs import make_env
 from imitate.rollout import sample_as_pool
-from imitate.runs import ImitateError, provenance, read_json, write_json
+from imitate.runs import ImitateError, corrupt, provenance, read_json, write_json
 from imitate.samplers import make_sampler
 from imitate.tasks import Task
 
@@ -62,7 +62,7 @@ def final_observations(task: Task, results: Path) -> np.ndarray:
         try:
             final = np.load(path, allow_pickle=False)
         except Exception as e:  # garbage raises ValueError, EOFError, OSError...
-            raise ImitateError(f"corrupt file {path}: {type(e).__name__}: {e}") from None
+            raise corrupt(path, e) from None
         if final.shape != (len(data.lengths), task.obs_dim):
             raise ImitateError(f"{path} has shape {final.shape}, expected "
                                f"({len(data.lengths)}, {task.obs_dim})")  # fmt: skip

@@ -30,6 +30,12 @@ class ImitateError(Exception):
     """A problem with the user's input or files; the CLI prints it as one line and exits 1."""
 
 
+def corrupt(path: Path, e: BaseException, what: str = "file") -> ImitateError:
+    """One line for a file a loader could not read: path, error type, first sentence."""
+    first = (str(e).splitlines() or [""])[0].split(". ")[0]
+    return ImitateError(f"corrupt {what} {path}: {type(e).__name__}: {first}")
+
+
 class RunLocked(ImitateError):
     """Another live process is working on this run directory."""
 
