@@ -12,6 +12,7 @@ per task gets point estimates only: a bootstrap over one run would give a fake i
 
 from __future__ import annotations
 
+import os
 import warnings
 from typing import Any
 
@@ -26,6 +27,22 @@ METRICS = ("mean", "median", "IQM", "optimality gap")
 warnings.filterwarnings("ignore", message="random_state is deprecated", category=FutureWarning)
 REPS = 2000
 """Bootstrap resamples (rliable's examples use 2,000 for probability of improvement)."""
+REPS_ENV = "IMITATE_BOOTSTRAP_REPS"
+"""Set to a positive integer for fewer (a quick draft report; the tests use 200) or more."""
+
+
+def reps() -> int:
+    """The bootstrap resamples of every interval: ``REPS``, or ``$IMITATE_BOOTSTRAP_REPS``."""
+    text = os.environ.get(REPS_ENV, "").strip()
+    if not text:
+        return REPS
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if n < 1:
+        raise ValueError(f"{REPS_ENV}={text!r}: expected a positive whole number of resamples")
+    return n
 
 
 def level(sizes: tuple[int, ...], k: int) -> str:
@@ -77,7 +94,7 @@ def _intervals(score_dict: dict[str, Any], func: Any, seed: int) -> tuple[dict, 
     saved = np.random.get_state()
     np.random.seed(seed)
     try:
-        return rly.get_interval_estimates(score_dict, func, reps=REPS,
+        return rly.get_interval_estimates(score_dict, func, reps=reps(),
                                           random_state=np.random.RandomState(seed))  # fmt: skip
     finally:
         np.random.set_state(saved)
@@ -149,8 +166,6 @@ def improvement_table(sc: pd.DataFrame, seed: int = 0) -> pd.DataFrame:
 
 def aggregate_figure(sc: pd.DataFrame, plt: Any, seed: int = 0) -> Any | None:
     """rliable-style interval plots of IQM per level, and performance profiles, per block."""
-    from rliable import library as rly
-
     blocks = [b for b in BLOCKS if (sc.block == b).any()]
     if not blocks:
         return None
@@ -181,14 +196,24 @@ def aggregate_figure(sc: pd.DataFrame, plt: Any, seed: int = 0) -> Any | None:
             sel = g[g.algo == algo]
             if not len(sel):
                 continue
-            x = sel.score.to_numpy()[:, None]
-            dist, _ = rly.create_performance_profile({algo: x}, tau)
-            ax.plot(tau, dist[algo], color=c, label=algo.upper())
+            ax.plot(
+                tau, performance_profile(sel.score.to_numpy(), tau), color=c, label=algo.upper()
+            )
         ax.set(xlabel="scaled score τ", ylabel="fraction of runs > τ",
                title=f"{block}: performance profile (all sizes)")  # fmt: skip
         ax.legend(fontsize=7)
     fig.tight_layout()
     return fig
+
+
+def performance_profile(scores: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    """Fraction of ``scores`` above each threshold of ``tau``: rliable's score distribution.
+
+    ``rly.create_performance_profile`` returns the same point estimates, but first runs a
+    2,000-resample bootstrap of their intervals, which the figure does not draw: a third of
+    a small report's time (tests/test_aggregate.py checks the two agree exactly).
+    """
+    return np.array([np.mean(scores > t) for t in tau])
 
 
 def available() -> bool:

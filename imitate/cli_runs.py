@@ -136,6 +136,10 @@ def run_all_cmd(
         raise ImitateError("--fill needs --until (the time at which the started runs stop)")
     if stop_at is not None:
         typer.echo(describe_until(stop_at))
+    if report:
+        from imitate.aggregate import reps
+
+        reps()  # a bad $IMITATE_BOOTSTRAP_REPS is refused before the sweep, not after it
     if dry_run:
         rows = sweep.dry_run(jobs_grid, results, preset)
         typer.echo(f"{'task':12} {'algo':14} {'done':>5} {'stale':>6} {'pending':>8} {'failed':>7} "

@@ -70,7 +70,8 @@ def _aggregates(runs: pd.DataFrame, t1: pd.DataFrame, out: Path) -> tuple[str, l
     atomic_write_bytes(out / "aggregate.csv", table.to_csv(index=False).encode())
     atomic_write_bytes(out / "aggregate_improvement.csv", better.to_csv(index=False).encode())
     md = (
-        markdown_table(table.round(3))
+        f"95% intervals: rliable's stratified bootstrap, {aggregate.reps():,} resamples.\n\n"
+        + markdown_table(table.round(3))
         + "\n\n"
         + (markdown_table(better.round(3)) if len(better) else "No GAIL run to compare with yet.")
     )
@@ -102,6 +103,7 @@ def _table_or_none(out: Path, name: str, df: pd.DataFrame, none: str) -> str:
 def write_report(results: Path, out: Path | None = None, root: str = "runs") -> dict[str, Any]:
     """Write every table (Markdown, CSV, LaTeX), every figure and ``README.md`` to ``out``."""
     out = out or results / "report"
+    aggregate.reps()  # a bad $IMITATE_BOOTSTRAP_REPS stops here, before any file is written
     out.mkdir(parents=True, exist_ok=True)
     got = collect(results, root)
     everything = got.runs

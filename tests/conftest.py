@@ -1,6 +1,12 @@
+import os
+
 import numpy as np
 import pytest
 import torch
+
+# Every report the tests write (in this process and in the CLI subprocesses, which inherit it)
+# bootstraps its intervals over 200 resamples, not 2,000: the same code, a tenth of the time.
+os.environ.setdefault("IMITATE_BOOTSTRAP_REPS", "200")
 
 
 @pytest.fixture(autouse=True, scope="session")

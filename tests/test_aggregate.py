@@ -81,3 +81,27 @@ def test_intervals_are_the_same_whatever_numpys_global_rng_holds():
         other.loc[("classic control", "bc")]["IQM CI"]
         != (first[0].set_index(["block", "algo"]).loc[("classic control", "bc")]["IQM CI"])
     )
+
+
+def test_performance_profile_equals_rlibles_point_estimates_exactly():
+    rly = pytest.importorskip("rliable.library")
+    scores = np.random.default_rng(3).uniform(-0.3, 1.3, size=23)
+    scores[:4] = [0.0, 1.0, 1.0, -0.2]  # ties with thresholds: '>' not '>='
+    tau = np.linspace(-0.2, 1.2, 57)
+    dist, _ = rly.create_performance_profile({"a": scores[:, None]}, tau, reps=5)
+    got = aggregate.performance_profile(scores, tau)
+    assert got.dtype == dist["a"].dtype and np.array_equal(got, dist["a"])
+    by_hand = aggregate.performance_profile(np.array([-0.2, 0.0, 0.5, 1.0, 1.2]),
+                                            np.array([-0.2, 0.5, 1.2]))  # fmt: skip
+    assert by_hand.tolist() == [4 / 5, 2 / 5, 0.0]
+
+
+def test_bootstrap_resamples_default_and_environment(monkeypatch):
+    monkeypatch.delenv(aggregate.REPS_ENV, raising=False)
+    assert aggregate.reps() == aggregate.REPS == 2000
+    monkeypatch.setenv(aggregate.REPS_ENV, " 50 ")
+    assert aggregate.reps() == 50
+    for bad in ("0", "-3", "2.5", "many"):
+        monkeypatch.setenv(aggregate.REPS_ENV, bad)
+        with pytest.raises(ValueError, match=f"IMITATE_BOOTSTRAP_REPS='{bad}': expected a pos"):
+            aggregate.reps()

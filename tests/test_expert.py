@@ -59,6 +59,8 @@ def test_same_seed_gives_identical_progress(tmp_path):
 @pytest.mark.parametrize("backend", ["gymnasium", "envpool"])
 def test_resuming_from_a_checkpoint_equals_an_uninterrupted_run(tmp_path, backend):
     # EnvPool also sizes its pool from the last batch's mean length, restored on resume.
+    if backend == "envpool":
+        pytest.importorskip("envpool")  # an optional extra, like tests/test_envpool.py's
     task, kw = TASKS["acrobot"], {"seed": 2, "batch_size": 1000, "backend": backend}
     train_expert(task, tmp_path / "full", iterations=4, **kw)
     train_expert(task, tmp_path / "part", iterations=2, **kw)

@@ -177,6 +177,8 @@ def test_write_report_tables_figures_readme(tmp_path):
     readme = (out / "README.md").read_text()
     assert "155.00 ± 5.00 (n=2) [2/7 runs]" in readme and "not run" in readme
     assert "GAIL k=25 seed 0" in readme.split("## In flight")[1]
+    if (out / "aggregate.md").exists():  # rliable installed: it names the resamples (conftest)
+        assert "stratified bootstrap, 200 resamples." in (out / "aggregate.md").read_text()
     # once it has finished, a new report no longer lists it (nor keeps the old table)
     (flight / "checkpoint.pt").unlink()
     (torn / "checkpoint.pt").unlink()
@@ -206,6 +208,21 @@ def test_report_on_missing_directory(tmp_path):
 
     r = CliRunner().invoke(app, ["report", "--results", str(tmp_path / "nope")])
     assert r.exit_code == 1 and "does not exist" in r.output
+
+
+def test_a_bad_bootstrap_resample_count_is_one_line_and_writes_nothing(tmp_path, monkeypatch):
+    from typer.testing import CliRunner
+
+    from imitate.cli import app
+
+    _run(tmp_path, "cartpole", "gail", 1, 0, [200.0])
+    monkeypatch.setenv("IMITATE_BOOTSTRAP_REPS", "lots")
+    for argv in (["report"], ["run-all", "--tasks", "cartpole", "--preset", "smoke"]):
+        r = CliRunner().invoke(app, [*argv, "--results", str(tmp_path)])
+        assert r.exit_code == 1 and r.output.strip().splitlines()[-1] == (
+            "error: IMITATE_BOOTSTRAP_REPS='lots': expected a positive whole number of resamples"
+        )
+        assert not (tmp_path / "report").exists() and not (tmp_path / "runs-smoke").exists()
 
 
 @pytest.mark.parametrize("name", ["table1", "table2"])
