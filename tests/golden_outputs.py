@@ -92,33 +92,56 @@ def _digest(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def produce(root: Path) -> dict[str, str]:
-    """Run every golden job in ``root`` (a scratch results directory); name -> sha256."""
-    from imitate.expert import train_expert
+def _job(root: Path, task: str, algo: str, k: int, seed: int) -> dict[str, str]:
+    """One golden run in ``root``: its files' names -> sha256 (a worker process runs it)."""
     from imitate.imitation import run, run_dir
     from imitate.tasks import TASKS
 
-    mujoco = ("hopper", "halfcheetah", "walker", "ant", "reacher")
-    for task in ("cartpole", "acrobot", *mujoco):
+    mujoco = task in MUJOCO
+    iters = 50 if algo == "bc" else (3 if mujoco else 5)
+    batch = None if algo == "bc" else (5000 if mujoco else 1000)
+    run(TASKS[task], algo, k, seed, root, iterations=iters, batch_size=batch)
+    d = run_dir(root, task, algo, k, seed, 0.0)
+    return {f"{task}/{algo}/k{k}/s{seed}/{name}": _digest(d / name)
+            for name in ("progress.csv", "eval.json")}  # fmt: skip
+
+
+def _expert_job(root: Path) -> dict[str, str]:
+    from imitate.expert import train_expert
+    from imitate.tasks import TASKS
+
+    train_expert(TASKS["cartpole"], root / "expert", 0, iterations=3, batch_size=500)
+    d = root / "expert/experts/cartpole"
+    return {f"expert/cartpole/{name}": _digest(d / name) for name in ("progress.csv", "eval.json")}
+
+
+MUJOCO = ("hopper", "halfcheetah", "walker", "ant", "reacher")
+
+
+def produce(root: Path, workers: int = 2) -> dict[str, str]:
+    """Run every golden job in ``root`` (a scratch results directory); name -> sha256.
+
+    The runs are independent (each seeds itself by (seed, iteration) and writes its own
+    directory), so ``workers`` processes share them: on CI's 2 cores, half the wall time.
+    """
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    for task in ("cartpole", "acrobot", *MUJOCO):
         for part in (f"data/{task}", f"experts/{task}"):
             shutil.copytree(REPO / "results" / part, root / part, dirs_exist_ok=True,
                             ignore=shutil.ignore_patterns("checkpoint.pt"))  # fmt: skip
-    out: dict[str, str] = {}
     jobs = [(t, a, k, s) for t in ("cartpole", "acrobot") for a in ALGOS for k in (1, 4)
             for s in (0, 1)]  # fmt: skip
     # every MuJoCo task with runs to do: their env steps (rollout.Sampler's) must not change
-    jobs += [(t, "gail", 4, 0) for t in mujoco]
-    for task, algo, k, seed in jobs:
-        iters = 50 if algo == "bc" else (3 if task in mujoco else 5)
-        batch = None if algo == "bc" else (5000 if task in mujoco else 1000)
-        run(TASKS[task], algo, k, seed, root, iterations=iters, batch_size=batch)
-        d = run_dir(root, task, algo, k, seed, 0.0)
-        for name in ("progress.csv", "eval.json"):
-            out[f"{task}/{algo}/k{k}/s{seed}/{name}"] = _digest(d / name)
-    expert_root = root / "expert"
-    train_expert(TASKS["cartpole"], expert_root, 0, iterations=3, batch_size=500)
-    for name in ("progress.csv", "eval.json"):
-        out[f"expert/cartpole/{name}"] = _digest(expert_root / "experts/cartpole" / name)
+    jobs += [(t, "gail", 4, 0) for t in MUJOCO]
+    # spawn: a fresh interpreter per worker, so no state of the caller's (pytest's) leaks in
+    with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as pool:
+        futures = [pool.submit(_job, root, *j) for j in jobs]
+        futures.append(pool.submit(_expert_job, root))
+        out: dict[str, str] = {}
+        for f in futures:  # in job order, as the digests were always listed
+            out |= f.result()
     return out
 
 
