@@ -1,13 +1,19 @@
 """How HalfCheetah's low evaluation rollouts fail: ``python scripts/halfcheetah_flips.py``.
 
 Replays the 50 deterministic evaluation rollouts of each finished HalfCheetah run of ``--algos``
-(the run's policy, sampler and evaluation seed, so each return equals its ``eval.json`` entry;
-the script stops if one does not) and writes ``results/report/halfcheetah_flips.md``: per run,
-how many rollouts spend steps with the torso upside down and when they turn over, the mean
-return of those rollouts and of the others.  A cheetah on its back can still paddle forward, and
-HalfCheetah-v5 never ends an episode, so such a rollout runs its 1000 steps at a low return.
+(the run's policy, sampler and evaluation seed, so each return equals its ``eval.json`` entry on
+the CPU model that evaluated the run; the script stops if one does not) and writes
+``results/report/halfcheetah_flips.md``: per run, how many rollouts spend steps with the torso
+upside down and when they turn over, the mean return of those rollouts and of the others.  A
+cheetah on its back can still paddle forward, and HalfCheetah-v5 never ends an episode, so such
+a rollout runs its 1000 steps at a low return.
 A stale run (an older algorithm version or a resampled dataset, the rule Table 3 leaves it out
 by) is named and skipped.
+
+A run evaluated on another CPU model (or on one its ``config.json`` does not name: older runs)
+cannot be replayed bit for bit here, since floating-point steps differ between CPU models.  Its
+row counts this machine's replay of the same policy and seeds, and says so in its ``replay``
+column beside ``eval.json``'s mean; a replay on the same CPU model must be exact.
 """
 
 from __future__ import annotations
@@ -21,7 +27,13 @@ import torch
 
 from imitate.harness import load_policy
 from imitate.rollout import Batch, evaluate
-from imitate.runs import atomic_write_bytes, dataset_digest, read_json, recorded_staleness
+from imitate.runs import (
+    atomic_write_bytes,
+    cpu_model,
+    dataset_digest,
+    read_json,
+    recorded_staleness,
+)
 from imitate.samplers import make_sampler
 from imitate.tables import markdown_table
 from imitate.tasks import ALGO_VERSIONS, get_task
@@ -47,19 +59,36 @@ def upside_down(batch: Batch) -> tuple[np.ndarray, np.ndarray]:
     return frac, first
 
 
-def replay(run: Path) -> Batch:
-    """The run's deterministic evaluation rollouts, checked return for return against eval.json."""
+def evaluated_on(cfg: dict) -> str | None:
+    """The CPU model of the process that evaluated the run (its last ``trained_by`` entry)."""
+    last = (cfg.get("trained_by") or [{}])[-1]
+    return last.get("versions", cfg.get("versions", {})).get("cpu")
+
+
+def replay(run: Path) -> tuple[Batch, str]:
+    """The run's deterministic evaluation rollouts and how they compare with eval.json.
+
+    The second value is ``"exact"``, or, for a run evaluated on another CPU model, a note with
+    eval.json's mean.  On the same CPU model a replay that differs is an error: the script exits.
+    """
     cfg, ev = read_json(run / "config.json"), read_json(run / "eval.json")
     task = get_task(cfg["task"])
     policy, _ = load_policy(run / "policy.pt", task)
     sampler = make_sampler(task, cfg["sampler"]["num_envs"], cfg["sampler"]["backend"])
     batch = evaluate(sampler, policy.actor(deterministic=True), ev["episodes"], ev["seed"])
-    if not np.array_equal(batch.returns, np.asarray(ev["returns"])):
+    return batch, compare(run, batch.returns, ev, evaluated_on(cfg), cpu_model())
+
+
+def compare(run: Path, returns: np.ndarray, ev: dict, then: str | None, now: str | None) -> str:
+    """``"exact"`` when the replayed returns equal eval.json's; else a note, or exit on one CPU."""
+    if np.array_equal(returns, np.asarray(ev["returns"])):
+        return "exact"
+    if then is not None and then == now:
         raise SystemExit(f"error: {run}: the replayed returns differ from its eval.json")
-    return batch
+    return f"evaluated on {then or 'an unrecorded CPU'}; its eval.json mean {ev['mean']:.1f}"
 
 
-def row(run: Path, batch: Batch) -> dict[str, object]:
+def row(run: Path, batch: Batch, how: str = "exact") -> dict[str, object]:
     """A table row: the run's mean and median, its upside-down rollouts against the rest."""
     frac, first = upside_down(batch)
     rets = batch.returns
@@ -74,7 +103,8 @@ def row(run: Path, batch: Batch) -> dict[str, object]:
             "on its back > half the steps": f"{int(over.sum())} of {len(rets)}",
             "their mean": mean(over),
             "they turn over at step": ", ".join(map(str, sorted(starts))) or "-",
-            "upside down briefly": int(some.sum()), "the others' mean": mean(~over)}  # fmt: skip
+            "upside down briefly": int(some.sum()), "the others' mean": mean(~over),
+            "replay": how}  # fmt: skip
 
 
 def staleness(run: Path, results: Path) -> str | None:
@@ -111,12 +141,15 @@ def main() -> None:
             print(f"skipped {r.as_posix()}: stale ({why})")
         else:
             runs.append(r)
-    rows = [row(r, replay(r)) for r in runs]
+    rows = [row(r, *replay(r)) for r in runs]
     table = markdown_table(pd.DataFrame(rows)) if rows else "No finished, current run."
     text = ("# HalfCheetah: evaluation rollouts on the cheetah's back\n\n"
             "`python scripts/halfcheetah_flips.py` (see its docstring): each finished run's 50 "
-            "deterministic evaluation rollouts replayed bit for bit; a step is upside down when "
-            "cos(pitch) < 0.\n\n" + table + "\n")  # fmt: skip
+            "deterministic evaluation rollouts replayed, bit for bit where column `replay` says "
+            f"exact (on {cpu_model() or 'an unrecorded CPU'}); a run evaluated on another CPU "
+            "model is replayed with the same policy and seeds but other floating-point steps, "
+            "so its columns count this replay. A step is upside down when cos(pitch) < 0.\n\n"
+            + table + "\n")  # fmt: skip
     out = args.results / "report" / "halfcheetah_flips.md"
     atomic_write_bytes(out, text.encode())
     print(text)

@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from imitate.rollout import Batch
 from imitate.tasks import ALGO_VERSIONS
@@ -86,3 +87,28 @@ def test_a_stale_run_is_named_and_left_out_by_the_reports_rule(tmp_path, monkeyp
     assert "skipped " in out and "stale (older algorithm)" in out
     text = (tmp_path / "report" / "halfcheetah_flips.md").read_text()
     assert "No finished, current run." in text and "seed-0" not in text
+
+
+def test_the_evaluating_cpu_is_the_last_trained_by_entrys_or_none_for_older_runs():
+    xeon, epyc = {"cpu": "Intel Xeon"}, {"cpu": "AMD EPYC"}
+    resumed = {"versions": epyc, "trained_by": [{"versions": xeon}, {"versions": epyc}]}
+    assert flips.evaluated_on(resumed) == "AMD EPYC"
+    assert flips.evaluated_on({"versions": xeon, "trained_by": [{"git_revision": "a"}]}) == (
+        "Intel Xeon"
+    )
+    assert flips.evaluated_on({"versions": {}, "trained_by": [{"git_revision": "a"}]}) is None
+
+
+def test_a_replay_must_be_exact_on_the_evaluating_cpu_and_is_labelled_on_another():
+    ev = {"returns": [1.0, 2.5], "mean": 1.75}
+    run = Path("runs/halfcheetah/gail/trajs-4/seed-0")
+    assert flips.compare(run, np.array([1.0, 2.5]), ev, "AMD EPYC", "Intel Xeon") == "exact"
+    with pytest.raises(SystemExit, match="seed-0: the replayed returns differ from its eval"):
+        flips.compare(run, np.array([1.0, 2.6]), ev, "AMD EPYC", "AMD EPYC")
+    note = flips.compare(run, np.array([1.0, 2.6]), ev, "Intel Xeon", "AMD EPYC")
+    assert note == "evaluated on Intel Xeon; its eval.json mean 1.8"
+    assert flips.compare(run, np.array([9.0, 2.6]), ev, None, "AMD EPYC") == (
+        "evaluated on an unrecorded CPU; its eval.json mean 1.8"
+    )
+    b = _batch([[0.0] * 2], [1])
+    assert flips.row(run, b, note)["replay"] == note and flips.row(run, b)["replay"] == "exact"
