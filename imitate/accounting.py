@@ -9,7 +9,7 @@ from typing import Any
 import pandas as pd
 
 from imitate.algorithms import display
-from imitate.lineage import describe
+from imitate.lineage import cpu_of, describe
 from imitate.runs import unfinished_checkpoints
 from imitate.tasks import ALGOS, TASKS, table3_variants
 
@@ -57,6 +57,39 @@ def cost_table(results: Path, runs: pd.DataFrame) -> pd.DataFrame:
                 full &= mine.batch_size == t.steps_per_iter
             add(name, display(algo), n_grid, mine.wall_s[full], mine.env_steps[full])
     return pd.DataFrame(rows)
+
+
+def cost_by_cpu(runs: pd.DataFrame) -> pd.DataFrame:
+    """Measured seconds per paper-budget TRPO imitation run, per task, algorithm and CPU model.
+
+    ``cost_table``'s range mixes machines (one CPU model ran about twice as fast as another,
+    session 28), so this splits each block's runs by the CPU that trained them
+    (``lineage.cpu_of``: a run resumed on another model counts as ``several``).
+    """
+    rows: list[dict[str, Any]] = []
+    for name, t in TASKS.items():
+        mine = runs[(runs.task == name) & (runs.wall_s > 0) & (runs.algo != "bc")
+                    & (runs.iterations == t.imitation_iters)
+                    & (runs.batch_size == t.steps_per_iter)]  # fmt: skip
+        if mine.empty:
+            continue
+        mine = mine.assign(cpu=[cpu_of(_config(Path(p))) for p in mine.path])
+        for algo in ALGOS:
+            for cpu, g in sorted(mine[mine.algo == algo].groupby("cpu")):
+                secs, rate = g.wall_s, float(g.env_steps.sum() / g.wall_s.sum())
+                rows.append({"task": name, "run": display(algo), "cpu": cpu, "runs": len(g),
+                             "mean_s_per_run": round(float(secs.mean()), 1),
+                             "range_s_per_run": f"{secs.min():.0f}-{secs.max():.0f}",
+                             "env_steps_per_s": round(rate)})  # fmt: skip
+    return pd.DataFrame(rows)
+
+
+def _config(run: Path) -> dict[str, Any]:
+    """A finished run's ``config.json`` (empty where it cannot be read)."""
+    try:
+        return json.loads((run / "config.json").read_text())
+    except (OSError, ValueError):
+        return {}
 
 
 def sweeps_table(results: Path, root: str = "runs") -> tuple[pd.DataFrame, float]:

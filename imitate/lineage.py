@@ -98,3 +98,18 @@ def describe(history: list[dict[str, Any]], template: str = "{rev} from {it}") -
         parts.append(part + (f" [{', '.join(changed)}]" if changed else ""))
         before = h
     return ", ".join(parts)
+
+
+def cpu_of(cfg: dict[str, Any]) -> str:
+    """The CPU model that trained a run (``config.json``'s ``trained_by``), in one word or name.
+
+    ``several`` where a resume changed it, or where one stretch recorded no CPU and another
+    did; ``unrecorded`` where none did (runs from before the CPU was recorded).  An entry
+    without its own versions is a run's only one, written when ``versions`` sat beside it.
+    """
+    history = cfg.get("trained_by") or [{}]
+    top = (cfg.get("versions") or {}).get("cpu") if len(history) == 1 else None
+    cpus = {(h["versions"].get("cpu") if "versions" in h else top) for h in history}
+    if len(cpus) > 1:
+        return "several"
+    return cpus.pop() or "unrecorded"

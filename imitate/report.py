@@ -17,7 +17,7 @@ import numpy as np
 import pandas as pd
 
 from imitate import aggregate
-from imitate.accounting import cost_table, in_flight_table, sweeps_table
+from imitate.accounting import cost_by_cpu, cost_table, in_flight_table, sweeps_table
 from imitate.bands import outside_band_table
 from imitate.curves import budget_curves, budget_table
 from imitate.figures import budget_figure_files, figures, save_figure
@@ -43,6 +43,7 @@ from imitate.tasks import TASKS
 __all__ = [
     "Collected",
     "collect",
+    "cost_by_cpu",
     "cost_table",
     "paper_cells",
     "paper_results",
@@ -136,6 +137,8 @@ def write_report(results: Path, out: Path | None = None, root: str = "runs") -> 
     figs += agg_figs
     cost = cost_table(results, runs)
     md_cost = write_table(out, "cost", cost)
+    by_cpu = cost_by_cpu(runs)
+    md_by_cpu = write_table(out, "cost_by_cpu", by_cpu) if len(by_cpu) else "No run measured."
     md_in_flight = _table_or_none(out, "in_flight", in_flight_table(results, root),
                                   "Nothing in flight.")  # fmt: skip
     sweeps, sweep_s = sweeps_table(results, root)
@@ -250,6 +253,12 @@ def write_report(results: Path, out: Path | None = None, root: str = "runs") -> 
         "task and algorithm takes at the mean rate.",
         "",
         md_cost,
+        "",
+        "The same paper-budget TRPO imitation runs by the CPU model that trained them "
+        "(`config.json`'s `trained_by`; `several`: resumed on another model; `unrecorded`: "
+        "before runs recorded it). Most sessions ran two runs side by side on two cores.",
+        "",
+        md_by_cpu,
         "",
         f"`run-all` invocations recorded in `{root}/sweeps/` (wall time, overlaps counted "
         f"once: {sweep_s / 3600:.2f} h; `running` means still running, or ended without a "

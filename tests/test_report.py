@@ -259,6 +259,43 @@ def test_cost_table_projects_each_paper_block_from_measured_runs(tmp_path):
     assert cost.loc[("humanoid", "GAIL")].grid_runs == 3
 
 
+def test_the_cpu_of_a_run_is_its_one_model_several_after_a_change_or_unrecorded():
+    from imitate.lineage import cpu_of
+
+    a, b = {"versions": {"cpu": "A"}}, {"versions": {"cpu": "B"}}
+    assert cpu_of({"trained_by": [a, {"versions": {"cpu": "A", "torch": "2"}}]}) == "A"
+    assert cpu_of({"trained_by": [a, b]}) == "several"
+    assert cpu_of({"trained_by": [{"git_revision": "x"}, b]}) == "several"  # one unrecorded
+    # a run's only entry without versions: the config's own versions wrote it
+    assert cpu_of({"versions": {"cpu": "B"}, "trained_by": [{"git_revision": "x"}]}) == "B"
+    assert cpu_of({"versions": {"torch": "2"}}) == "unrecorded" == cpu_of({})
+
+
+def test_cost_by_cpu_splits_each_block_by_the_cpu_model_that_trained_its_runs(tmp_path):
+    a, b = {"versions": {"cpu": "A"}}, {"versions": {"cpu": "B"}}
+    for seed, (secs, lineage) in enumerate([(40.0, [a]), (60.0, [a]), (100.0, [a, b]),
+                                            (30.0, None)]):  # fmt: skip
+        d = _run(tmp_path, "cartpole", "gail", 1, seed, [200.0])
+        cfg = json.loads((d / "config.json").read_text())
+        (d / "config.json").write_text(
+            json.dumps(cfg | ({"trained_by": lineage} if lineage else {}))
+        )
+        (d / "eval.json").write_text(json.dumps({"returns": [200.0], "env_steps": 1_500_000}))
+        (d / "wall.json").write_text(json.dumps({"train_s": secs, "env_steps": 1_500_000}))
+    d = _run(tmp_path, "cartpole", "fem", 1, 0, [200.0], iterations=61)  # smaller budget: no
+    (d / "wall.json").write_text(json.dumps({"train_s": 5.0, "env_steps": 300_000}))
+    d = _run(tmp_path, "cartpole", "bc", 1, 0, [200.0], iterations=1001)  # no TRPO: no
+    (d / "wall.json").write_text(json.dumps({"train_s": 5.0, "env_steps": 0}))
+    by = report.cost_by_cpu(report.collect(tmp_path).runs)
+    assert by[["task", "run", "cpu", "runs"]].values.tolist() == [
+        ["cartpole", "GAIL", "A", 2], ["cartpole", "GAIL", "several", 1],
+        ["cartpole", "GAIL", "unrecorded", 1]]  # fmt: skip
+    first = by.iloc[0]
+    assert (first.mean_s_per_run, first.range_s_per_run, first.env_steps_per_s) == (
+        50.0, "40-60", 30_000)  # fmt: skip
+    assert report.cost_by_cpu(report.collect(tmp_path / "none").runs).empty
+
+
 def test_sweeps_table_counts_overlapping_sweeps_once(tmp_path):
     d = tmp_path / "runs" / "sweeps"
     d.mkdir(parents=True)
