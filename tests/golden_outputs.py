@@ -28,6 +28,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 GOLDEN = REPO / "tests" / "data" / "golden.json"
 ALGOS = ("bc", "fem", "gtal", "gail")
+MUJOCO = ("hopper", "halfcheetah", "walker", "ant", "reacher")
 
 
 def machine() -> dict[str, str]:
@@ -113,9 +114,6 @@ def _expert_job(root: Path) -> dict[str, str]:
     train_expert(TASKS["cartpole"], root / "expert", 0, iterations=3, batch_size=500)
     d = root / "expert/experts/cartpole"
     return {f"expert/cartpole/{name}": _digest(d / name) for name in ("progress.csv", "eval.json")}
-
-
-MUJOCO = ("hopper", "halfcheetah", "walker", "ant", "reacher")
 
 
 def produce(root: Path, workers: int = 2) -> dict[str, str]:
