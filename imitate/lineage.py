@@ -42,7 +42,7 @@ def trained_by(config_path: Path, prov: dict[str, Any], iteration: int) -> list[
 
 
 # what changes numbers; ``platform`` (the kernel's name) and ``imitate`` (always 0.1.0) do not
-_NUMERIC = ("python", "cpu", "torch", "numpy", "gymnasium", "mujoco", "envpool")
+_NUMERIC = ("python", "cpu", "cpu_id", "torch", "numpy", "gymnasium", "mujoco", "envpool")
 
 
 def _numeric(entry: dict[str, Any]) -> dict[str, str] | None:
@@ -100,16 +100,33 @@ def describe(history: list[dict[str, Any]], template: str = "{rev} from {it}") -
     return ", ".join(parts)
 
 
+def cpu_label(versions: dict[str, Any]) -> str | None:
+    """A ``versions`` record's CPU in one name (None where no CPU was recorded).
+
+    The model name, with ``cpu_id`` (family/model and ISA) where recorded: ``AMD EPYC (25/17
+    avx512f)``.  "AMD EPYC" alone covered two microarchitectures whose bytes differ (session 31).
+    """
+    name, ident = versions.get("cpu"), versions.get("cpu_id")
+    return f"{name} ({ident})" if name and ident else name
+
+
 def cpu_of(cfg: dict[str, Any]) -> str:
-    """The CPU model that trained a run (``config.json``'s ``trained_by``), in one word or name.
+    """The CPU that trained a run (``config.json``'s ``trained_by``), in one word or name.
 
     ``several`` where a resume changed it, or where one stretch recorded no CPU and another
     did; ``unrecorded`` where none did (runs from before the CPU was recorded).  An entry
     without its own versions is a run's only one, written when ``versions`` sat beside it.
+    The name carries ``cpu_id`` only where every stretch recorded it: a model name alone
+    (before session 31) may cover several microarchitectures.
     """
     history = cfg.get("trained_by") or [{}]
-    top = (cfg.get("versions") or {}).get("cpu") if len(history) == 1 else None
-    cpus = {(h["versions"].get("cpu") if "versions" in h else top) for h in history}
-    if len(cpus) > 1:
+    top = (cfg.get("versions") or {}) if len(history) == 1 else {}
+    versions = [h.get("versions", top) for h in history]
+    cpus = {v.get("cpu") for v in versions}
+    ids = {v.get("cpu_id") for v in versions}
+    if len(cpus) > 1 or len(ids - {None}) > 1:
         return "several"
-    return cpus.pop() or "unrecorded"
+    name = cpus.pop()
+    if name is None:
+        return "unrecorded"
+    return cpu_label(versions[0]) if None not in ids else name

@@ -174,9 +174,7 @@ def git_revision() -> str:
 def package_versions() -> dict[str, str]:
     """Versions of Python, of the packages that change numbers, and the CPU (which can too)."""
     out = {"python": platform.python_version(), "platform": platform.platform()}
-    cpu = cpu_model()
-    if cpu:
-        out["cpu"] = cpu
+    out |= {k: v for k, v in (("cpu", cpu_model()), ("cpu_id", cpu_id())) if v}
     for name in ("imitate", "torch", "numpy", "gymnasium", "mujoco", "envpool"):
         try:
             out[name] = importlib.metadata.version(name)
@@ -185,15 +183,29 @@ def package_versions() -> dict[str, str]:
     return out
 
 
+def _cpuinfo() -> dict[str, str]:
+    """The first processor's fields in ``/proc/cpuinfo`` (empty where there is none)."""
+    try:
+        block = Path("/proc/cpuinfo").read_text().split("\n\n")[0]
+    except OSError:
+        return {}
+    pairs = (line.split(":", 1) for line in block.splitlines() if ":" in line)
+    return {k.strip(): v.strip() for k, v in pairs}
+
+
 def cpu_model() -> str | None:
     """The CPU's model name from ``/proc/cpuinfo``, or None where there is none."""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return None
+    return _cpuinfo().get("model name")
+
+
+def cpu_id() -> str | None:
+    """Family/model and widest vector ISA (``25/17 avx512f``): what a model name can hide."""
+    info = _cpuinfo()
+    if "cpu family" not in info:
+        return None
+    flags = info.get("flags", "").split()
+    isa = next((f for f in ("avx512f", "avx2", "avx", "sse4_2") if f in flags), "")
+    return f"{info['cpu family']}/{info.get('model', '?')} {isa}".strip()
 
 
 def provenance() -> dict[str, Any]:

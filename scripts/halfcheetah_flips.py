@@ -10,10 +10,12 @@ a rollout runs its 1000 steps at a low return.
 A stale run (an older algorithm version or a resampled dataset, the rule Table 3 leaves it out
 by) is named and skipped.
 
-A run evaluated on another CPU model (or on one its ``config.json`` does not name: older runs)
-cannot be replayed bit for bit here, since floating-point steps differ between CPU models.  Its
-row counts this machine's replay of the same policy and seeds, and says so in its ``replay``
-column beside ``eval.json``'s mean; a replay on the same CPU model must be exact.
+A run evaluated on another CPU (or on one its ``config.json`` does not name in full: runs before
+session 31 record the model name alone, and "AMD EPYC" covered two microarchitectures whose
+replays differ) cannot be replayed bit for bit here, since floating-point steps differ between
+CPUs.  Its row counts this machine's replay of the same policy and seeds, and says so in its
+``replay`` column beside ``eval.json``'s mean; a replay on the same named CPU (model name,
+family/model and ISA) must be exact.
 """
 
 from __future__ import annotations
@@ -26,11 +28,12 @@ import pandas as pd
 import torch
 
 from imitate.harness import load_policy
+from imitate.lineage import cpu_label
 from imitate.rollout import Batch, evaluate
 from imitate.runs import (
     atomic_write_bytes,
-    cpu_model,
     dataset_digest,
+    package_versions,
     read_json,
     recorded_staleness,
 )
@@ -60,9 +63,10 @@ def upside_down(batch: Batch) -> tuple[np.ndarray, np.ndarray]:
 
 
 def evaluated_on(cfg: dict) -> str | None:
-    """The CPU model of the process that evaluated the run (its last ``trained_by`` entry)."""
+    """The CPU of the process that evaluated the run (its last ``trained_by`` entry): its model
+    name, with family/model and ISA where recorded (``lineage.cpu_label``)."""
     last = (cfg.get("trained_by") or [{}])[-1]
-    return last.get("versions", cfg.get("versions", {})).get("cpu")
+    return cpu_label(last.get("versions", cfg.get("versions", {})))
 
 
 def replay(run: Path) -> tuple[Batch, str]:
@@ -76,7 +80,12 @@ def replay(run: Path) -> tuple[Batch, str]:
     policy, _ = load_policy(run / "policy.pt", task)
     sampler = make_sampler(task, cfg["sampler"]["num_envs"], cfg["sampler"]["backend"])
     batch = evaluate(sampler, policy.actor(deterministic=True), ev["episodes"], ev["seed"])
-    return batch, compare(run, batch.returns, ev, evaluated_on(cfg), cpu_model())
+    return batch, compare(run, batch.returns, ev, evaluated_on(cfg), here())
+
+
+def here() -> str | None:
+    """This machine's CPU, named as ``evaluated_on`` names a run's."""
+    return cpu_label(package_versions())
 
 
 def compare(run: Path, returns: np.ndarray, ev: dict, then: str | None, now: str | None) -> str:
@@ -146,7 +155,7 @@ def main() -> None:
     text = ("# HalfCheetah: evaluation rollouts on the cheetah's back\n\n"
             "`python scripts/halfcheetah_flips.py` (see its docstring): each finished run's 50 "
             "deterministic evaluation rollouts replayed, bit for bit where column `replay` says "
-            f"exact (on {cpu_model() or 'an unrecorded CPU'}); a run evaluated on another CPU "
+            f"exact (on {here() or 'an unrecorded CPU'}); a run evaluated on another CPU "
             "model is replayed with the same policy and seeds but other floating-point steps, "
             "so its columns count this replay. A step is upside down when cos(pitch) < 0.\n\n"
             + table + "\n")  # fmt: skip

@@ -247,6 +247,26 @@ def test_a_version_the_earlier_stretch_did_not_record_is_not_a_change(capsys):
     assert "(mujoco 4.0.1 -> 4.1.0)" in err and "cpu" not in err
 
 
+def test_a_resume_on_another_microarchitecture_of_one_model_name_is_a_change(tmp_path, capsys):
+    from imitate.lineage import trained_by, warn_if_versions_changed
+
+    # session 31: two "AMD EPYC" machines (family 25 models 1 and 17) gave other bytes
+    zen3 = {"cpu": "AMD EPYC", "cpu_id": "25/1 avx2", "mujoco": "4.0.1"}
+    cfg = tmp_path / "config.json"
+    cfg.write_text(json.dumps({"trained_by": [
+        {"git_revision": "aaa", "from_iteration": 0, "versions": zen3}]}))  # fmt: skip
+    zen4 = {"git_revision": "aaa", "versions": zen3 | {"cpu_id": "25/17 avx512f"}}
+    history = trained_by(cfg, zen4, 303)
+    assert [h["from_iteration"] for h in history] == [0, 303]
+    warn_if_versions_changed(history, "gail hopper", 303)
+    assert "(cpu_id 25/1 avx2 -> 25/17 avx512f)" in capsys.readouterr().err
+    # an entry from before cpu_id was recorded is unknown there, not a change
+    old = {"cpu": "AMD EPYC", "mujoco": "4.0.1"}
+    cfg.write_text(json.dumps({"trained_by": [
+        {"git_revision": "aaa", "from_iteration": 0, "versions": old}]}))  # fmt: skip
+    assert [h["from_iteration"] for h in trained_by(cfg, zen4, 303)] == [0]
+
+
 def test_a_run_resumed_on_another_cpu_says_so_where_its_lineage_is_shown():
     from imitate.lineage import describe
 

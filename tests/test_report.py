@@ -269,6 +269,11 @@ def test_the_cpu_of_a_run_is_its_one_model_several_after_a_change_or_unrecorded(
     # a run's only entry without versions: the config's own versions wrote it
     assert cpu_of({"versions": {"cpu": "B"}, "trained_by": [{"git_revision": "x"}]}) == "B"
     assert cpu_of({"versions": {"torch": "2"}}) == "unrecorded" == cpu_of({})
+    # with family/model and ISA where every stretch recorded them (from session 31)
+    z3, z4 = ({"versions": {"cpu": "E", "cpu_id": i}} for i in ("25/1 avx2", "25/17 avx512f"))
+    assert cpu_of({"trained_by": [z4, z4]}) == "E (25/17 avx512f)"
+    assert cpu_of({"trained_by": [z3, z4]}) == "several"
+    assert cpu_of({"trained_by": [{"versions": {"cpu": "E"}}, z4]}) == "E"  # id unknown at first
 
 
 def test_cost_by_cpu_splits_each_block_by_the_cpu_model_that_trained_its_runs(tmp_path):

@@ -97,6 +97,21 @@ def test_the_evaluating_cpu_is_the_last_trained_by_entrys_or_none_for_older_runs
         "Intel Xeon"
     )
     assert flips.evaluated_on({"versions": {}, "trained_by": [{"git_revision": "a"}]}) is None
+    zen4 = epyc | {"cpu_id": "25/17 avx512f"}
+    assert flips.evaluated_on({"trained_by": [{"versions": zen4}]}) == "AMD EPYC (25/17 avx512f)"
+
+
+def test_a_run_named_by_its_model_alone_is_labelled_not_an_error_on_a_named_microarchitecture():
+    # session 31: a run evaluated on an "AMD EPYC" of family 25/1 replays otherwise on one of
+    # 25/17; before cpu_id both read "AMD EPYC", and the script stopped on the first such run
+    old = flips.evaluated_on({"trained_by": [{"versions": {"cpu": "AMD EPYC"}}]})
+    now = "AMD EPYC (25/17 avx512f)"
+    ev, run = {"returns": [4307.2], "mean": 4307.2}, Path("runs/halfcheetah/gail/trajs-4/seed-3")
+    assert flips.compare(run, np.array([4075.2]), ev, old, now) == (
+        "evaluated on AMD EPYC; its eval.json mean 4307.2"
+    )
+    with pytest.raises(SystemExit, match="seed-3: the replayed returns differ"):
+        flips.compare(run, np.array([4075.2]), ev, now, now)
 
 
 def test_a_replay_must_be_exact_on_the_evaluating_cpu_and_is_labelled_on_another():
