@@ -174,7 +174,8 @@ def git_revision() -> str:
 def package_versions() -> dict[str, str]:
     """Versions of Python, of the packages that change numbers, and the CPU (which can too)."""
     out = {"python": platform.python_version(), "platform": platform.platform()}
-    out |= {k: v for k, v in (("cpu", cpu_model()), ("cpu_id", cpu_id())) if v}
+    info = cpuinfo()  # read once for both
+    out |= {k: v for k, v in (("cpu", cpu_model(info)), ("cpu_id", cpu_id(info))) if v}
     for name in ("imitate", "torch", "numpy", "gymnasium", "mujoco", "envpool"):
         try:
             out[name] = importlib.metadata.version(name)
@@ -183,7 +184,7 @@ def package_versions() -> dict[str, str]:
     return out
 
 
-def _cpuinfo() -> dict[str, str]:
+def cpuinfo() -> dict[str, str]:
     """The first processor's fields in ``/proc/cpuinfo`` (empty where there is none)."""
     try:
         block = Path("/proc/cpuinfo").read_text().split("\n\n")[0]
@@ -193,14 +194,14 @@ def _cpuinfo() -> dict[str, str]:
     return {k.strip(): v.strip() for k, v in pairs}
 
 
-def cpu_model() -> str | None:
-    """The CPU's model name from ``/proc/cpuinfo``, or None where there is none."""
-    return _cpuinfo().get("model name")
+def cpu_model(info: dict[str, str] | None = None) -> str | None:
+    """The CPU's model name from ``/proc/cpuinfo`` (or ``info``), or None where there is none."""
+    return (cpuinfo() if info is None else info).get("model name")
 
 
-def cpu_id() -> str | None:
+def cpu_id(info: dict[str, str] | None = None) -> str | None:
     """Family/model and widest vector ISA (``25/17 avx512f``): what a model name can hide."""
-    info = _cpuinfo()
+    info = cpuinfo() if info is None else info
     if "cpu family" not in info:
         return None
     flags = info.get("flags", "").split()

@@ -48,17 +48,19 @@ def machine() -> dict[str, str]:
 def _hardware() -> dict[str, str]:
     import torch
 
+    from imitate.runs import cpuinfo
+
     out = {"isa": torch.backends.cpu.get_cpu_capability()}
+    fields = cpuinfo()
+    if not fields:  # not Linux: the model name and the ISA are all there is
+        return out
+    out["family"] = f"{fields.get('cpu family', '?')}/{fields.get('model', '?')}"
     try:
-        info = Path("/proc/cpuinfo").read_text().split("\n\n")[0]
-        fields = dict(line.split(":", 1) for line in info.splitlines() if ":" in line)
-        fields = {k.strip(): val.strip() for k, val in fields.items()}
-        out["family"] = f"{fields.get('cpu family', '?')}/{fields.get('model', '?')}"
         caches = sorted(Path("/sys/devices/system/cpu/cpu0/cache").glob("index*"))
         sizes = [(c / "level").read_text().strip() + ":" + (c / "size").read_text().strip()
                  for c in caches]  # fmt: skip
         out["caches"] = " ".join(sizes)
-    except OSError:  # not Linux: the model name and the ISA are all there is
+    except OSError:  # no cache listing in /sys: the family and the ISA have to do
         pass
     return out
 

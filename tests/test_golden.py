@@ -46,3 +46,14 @@ def test_this_machine_names_its_hardware():
     here = machine()
     assert here["isa"] and here["cpu"]
     assert {"python", "torch", "numpy", "mujoco", "gymnasium"} <= here.keys()
+
+
+def test_the_golden_machine_reads_the_family_through_the_runs_parser(monkeypatch):
+    from imitate import runs
+
+    monkeypatch.setattr(runs, "cpuinfo", lambda: {"model name": "X", "cpu family": "25",
+                                                  "model": "17"})  # fmt: skip
+    assert machine()["family"] == "25/17" and machine()["cpu"] == "X"
+    # no /proc/cpuinfo (not Linux): no family is recorded rather than "?/?"
+    monkeypatch.setattr(runs, "cpuinfo", dict)
+    assert "family" not in machine() and "caches" not in machine()

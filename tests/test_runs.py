@@ -126,14 +126,17 @@ def test_the_cpu_is_recorded_by_model_name_and_by_family_model_and_widest_isa(mo
 
     zen4 = {"model name": "AMD EPYC", "cpu family": "25", "model": "17",
             "flags": "fpu sse4_2 avx avx2 avx512f avx512_bf16"}  # fmt: skip
-    monkeypatch.setattr(runs, "_cpuinfo", lambda: zen4)
+    reads = []
+    monkeypatch.setattr(runs, "cpuinfo", lambda: reads.append(1) or zen4)
     assert runs.cpu_model() == "AMD EPYC" and runs.cpu_id() == "25/17 avx512f"
+    reads.clear()
     v = runs.package_versions()
+    assert len(reads) == 1  # one read of /proc/cpuinfo serves both fields
     assert v["cpu"] == "AMD EPYC" and v["cpu_id"] == "25/17 avx512f"
-    monkeypatch.setattr(runs, "_cpuinfo", lambda: zen4 | {"model": "1", "flags": "sse4_2 avx2"})
+    monkeypatch.setattr(runs, "cpuinfo", lambda: zen4 | {"model": "1", "flags": "sse4_2 avx2"})
     assert runs.cpu_id() == "25/1 avx2"
     # no /proc/cpuinfo (not Linux): neither is recorded, rather than a guess
-    monkeypatch.setattr(runs, "_cpuinfo", dict)
+    monkeypatch.setattr(runs, "cpuinfo", dict)
     assert runs.cpu_model() is None and runs.cpu_id() is None
     assert "cpu" not in runs.package_versions() and "cpu_id" not in runs.package_versions()
 
@@ -146,5 +149,5 @@ def test_cpuinfo_reads_the_first_processor_block(tmp_path, monkeypatch):
                     "model name\t: B\n")  # fmt: skip
     real = runs.Path
     monkeypatch.setattr(runs, "Path", lambda p: info if p == "/proc/cpuinfo" else real(p))
-    assert runs._cpuinfo() == {"processor": "0", "model name": "A", "cpu family": "6"}
+    assert runs.cpuinfo() == {"processor": "0", "model name": "A", "cpu family": "6"}
     assert runs.cpu_id() == "6/?"
