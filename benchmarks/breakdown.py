@@ -25,19 +25,19 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from imitate.costs import GAILCost
-from imitate.imitation import imitation_config
-from imitate.nets import ValueNet, make_policy
-from imitate.runs import atomic_write_bytes, git_revision, package_versions
-from imitate.samplers import make_sampler
-from imitate.tasks import TASKS
-from imitate.trpo import (
+from imitate.learn.costs import GAILCost
+from imitate.learn.nets import ValueNet, make_policy
+from imitate.learn.trpo import (
     advantages_and_targets,
     bootstrap_values,
     fisher_vector_product,
     fit_value,
     trpo_step,
 )
+from imitate.registry.tasks import TASKS
+from imitate.sim.samplers import make_sampler
+from imitate.stages.imitation import imitation_config
+from imitate.store.runs import atomic_write_bytes, git_revision, package_versions
 
 
 def median_ms(fn: Callable[[], object], repeats: int) -> float:

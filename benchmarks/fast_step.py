@@ -23,10 +23,10 @@ from pathlib import Path
 
 import torch
 
-from imitate.harness import load_policy
-from imitate.rollout import Batch, Sampler
-from imitate.runs import atomic_write_bytes, cpu_model, git_revision, package_versions
-from imitate.tasks import get_task
+from imitate.registry.tasks import get_task
+from imitate.sim.rollout import Batch, Sampler
+from imitate.stages.harness import load_policy
+from imitate.store.runs import atomic_write_bytes, cpu_model, git_revision, package_versions
 
 FIELDS = ("obs", "acts", "rewards", "time", "lengths", "terminated", "final_obs")
 

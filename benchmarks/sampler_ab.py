@@ -41,10 +41,13 @@ def worker(task_name: str, steps: int, seed: int, policy: Path) -> None:
 
     import torch
 
-    import imitate
+    # The flat paths, which every revision answers: REV's own modules, or the layer folders'
+    # through imitate._moved's aliases.
     from imitate.harness import load_policy
     from imitate.rollout import Sampler
     from imitate.tasks import get_task
+
+    import imitate
 
     torch.set_num_threads(1)
     task = get_task(task_name)
@@ -91,7 +94,7 @@ def main() -> None:
     if not args.rev:
         raise SystemExit("error: name the baseline revision (e.g. HEAD~1)")
     sys.path.insert(0, str(REPO))
-    from imitate.runs import atomic_write_bytes, cpu_model, git_revision, package_versions
+    from imitate.store.runs import atomic_write_bytes, cpu_model, git_revision, package_versions
 
     git = ["git", "-C", str(REPO)]
     try:

@@ -28,13 +28,13 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from imitate.costs import EnvReward, GAILCost
-from imitate.imitation import imitation_config
-from imitate.nets import ValueNet, make_policy
-from imitate.runs import atomic_write_bytes, cpu_model, git_revision, package_versions
-from imitate.samplers import make_sampler
-from imitate.tasks import TASKS, Task
-from imitate.trpo import TrainState, train
+from imitate.learn.costs import EnvReward, GAILCost
+from imitate.learn.nets import ValueNet, make_policy
+from imitate.learn.trpo import TrainState, train
+from imitate.registry.tasks import TASKS, Task
+from imitate.sim.samplers import make_sampler
+from imitate.stages.imitation import imitation_config
+from imitate.store.runs import atomic_write_bytes, cpu_model, git_revision, package_versions
 
 
 def have(module: str) -> bool:

@@ -5,7 +5,7 @@ Run it beside the paper's methods, on the same data, budgets, seeds and evaluati
     imitate run-all --tasks cartpole --algos gail,examples.state_only:StateOnlyGAIL --preset quick
 
 Everything imitate needs is below: a ``name`` (the results directory), a constructor
-``(task, demos, seed)``, and the cost-learner protocol of ``imitate.trpo.CostLearner``:
+``(task, demos, seed)``, and the cost-learner protocol of ``imitate.learn.trpo.CostLearner``:
 ``reward(batch)`` before the policy step and ``update(batch, rng)`` after it, and
 ``state_dict``/``load_state_dict`` so an interrupted run resumes bit-identically.
 """
@@ -18,7 +18,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from imitate.nets import Standardizer, mlp
+from imitate.learn.nets import Standardizer, mlp
 
 
 class StateOnlyGAIL:

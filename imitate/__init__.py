@@ -9,3 +9,7 @@ for _var in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "OMP_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 __version__ = "0.1.0"
+
+from imitate import _moved  # noqa: E402  (after the thread settings: it imports no numpy)
+
+_moved.install()

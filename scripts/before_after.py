@@ -14,8 +14,8 @@ from pathlib import Path
 
 import pandas as pd
 
-from imitate.runs import atomic_write_bytes
-from imitate.tables import markdown_table
+from imitate.report.tables import markdown_table
+from imitate.store.runs import atomic_write_bytes
 
 
 def _cell(r: pd.Series) -> str:

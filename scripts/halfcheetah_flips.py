@@ -27,19 +27,19 @@ import numpy as np
 import pandas as pd
 import torch
 
-from imitate.harness import load_policy
-from imitate.lineage import cpu_label
-from imitate.rollout import Batch, evaluate
-from imitate.runs import (
+from imitate.registry.tasks import ALGO_VERSIONS, get_task
+from imitate.report.tables import markdown_table
+from imitate.sim.rollout import Batch, evaluate
+from imitate.sim.samplers import make_sampler
+from imitate.stages.harness import load_policy
+from imitate.store.lineage import cpu_label
+from imitate.store.runs import (
     atomic_write_bytes,
     dataset_digest,
     package_versions,
     read_json,
     recorded_staleness,
 )
-from imitate.samplers import make_sampler
-from imitate.tables import markdown_table
-from imitate.tasks import ALGO_VERSIONS, get_task
 
 PITCH = 1
 """HalfCheetah-v5's observation is qpos[1:] then qvel: column 1 is qpos[2], the torso's

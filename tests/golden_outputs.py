@@ -33,7 +33,7 @@ MUJOCO = ("hopper", "halfcheetah", "walker", "ant", "reacher")
 
 def machine() -> dict[str, str]:
     """What the bytes depend on besides the code: CPU, Python and the numeric packages."""
-    from imitate.runs import package_versions
+    from imitate.store.runs import package_versions
 
     v = package_versions()
     # MuJoCo 4.1.0 changes the locomotion tasks' bytes against 4.0.1 (session 10), so the
@@ -48,7 +48,7 @@ def machine() -> dict[str, str]:
 def _hardware() -> dict[str, str]:
     import torch
 
-    from imitate.runs import cpuinfo
+    from imitate.store.runs import cpuinfo
 
     out = {"isa": torch.backends.cpu.get_cpu_capability()}
     fields = cpuinfo()
@@ -97,8 +97,8 @@ def _digest(path: Path) -> str:
 
 def _job(root: Path, task: str, algo: str, k: int, seed: int) -> dict[str, str]:
     """One golden run in ``root``: its files' names -> sha256 (a worker process runs it)."""
-    from imitate.imitation import run, run_dir
-    from imitate.tasks import TASKS
+    from imitate.registry.tasks import TASKS
+    from imitate.stages.imitation import run, run_dir
 
     mujoco = task in MUJOCO
     iters = 50 if algo == "bc" else (3 if mujoco else 5)
@@ -110,8 +110,8 @@ def _job(root: Path, task: str, algo: str, k: int, seed: int) -> dict[str, str]:
 
 
 def _expert_job(root: Path) -> dict[str, str]:
-    from imitate.expert import train_expert
-    from imitate.tasks import TASKS
+    from imitate.registry.tasks import TASKS
+    from imitate.stages.expert import train_expert
 
     train_expert(TASKS["cartpole"], root / "expert", 0, iterations=3, batch_size=500)
     d = root / "expert/experts/cartpole"

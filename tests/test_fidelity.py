@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 import torch
 
-from imitate import imitation
-from imitate.bc import split
-from imitate.costs import LinearCost
-from imitate.rollout import Batch, sample_as_pool
-from imitate.tasks import ALGO_VERSIONS, TASKS
+from imitate.learn.bc import split
+from imitate.learn.costs import LinearCost
+from imitate.registry.tasks import ALGO_VERSIONS, TASKS
+from imitate.sim.rollout import Batch, sample_as_pool
+from imitate.stages import imitation
 
 CARTPOLE = TASKS["cartpole"]
 
@@ -128,7 +128,7 @@ def test_value_obsnorm_starts_from_the_expert_pairs(cartpole_results, monkeypatc
         seen["policy"] = state.policy.obsnorm.count.item()
         return state
 
-    monkeypatch.setattr("imitate.harness.train", capture)
+    monkeypatch.setattr("imitate.stages.harness.train", capture)
     imitation.run(CARTPOLE, "gail", 4, 0, cartpole_results, iterations=1, batch_size=200)
     pairs = len(imitation.load_demos(cartpole_results, CARTPOLE, 4).obs)
     assert seen == {"value": pairs, "policy": pairs}

@@ -49,7 +49,7 @@ def test_this_machine_names_its_hardware():
 
 
 def test_the_golden_machine_reads_the_family_through_the_runs_parser(monkeypatch):
-    from imitate import runs
+    from imitate.store import runs
 
     monkeypatch.setattr(runs, "cpuinfo", lambda: {"model name": "X", "cpu family": "25",
                                                   "model": "17"})  # fmt: skip

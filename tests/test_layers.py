@@ -1,101 +1,22 @@
-"""The import-direction contract of STYLE.md: layers import downward only."""
+"""The import-direction contract of STYLE.md: one subpackage per layer, imports downward only."""
 
 import ast
 from pathlib import Path
 
 PKG = Path(__file__).resolve().parent.parent / "imitate"
-# module -> the imitate modules it may import
-ALLOWED = {
-    "algorithms": set(),
-    "tasks": {"algorithms"},
-    "config": set(),
-    "runs": {"config", "tasks"},
-    "envs": {"tasks"},
-    "fast_step": set(),
-    "nets": {"config"},
-    "rollout": {"envs", "fast_step", "nets", "tasks"},
-    "envpool_sampler": {"nets", "rollout", "tasks"},
-    "samplers": {"config", "envpool_sampler", "rollout", "tasks"},
-    "costs": {"rollout", "nets", "config", "tasks"},
-    "trpo_math": {"config"},
-    "trpo": {"rollout", "nets", "config", "trpo_math"},
-    "bc": {"nets"},
-    "display": set(),
-    "lineage": {"runs"},
-    "harness": {
-        "config",
-        "display",
-        "lineage",
-        "nets",
-        "rollout",
-        "runs",
-        "samplers",
-        "tasks",
-        "trpo",
-    },  # fmt: skip
-    "expert": {"config", "costs", "harness", "nets", "samplers", "runs", "tasks", "trpo"},
-    "demos": {"harness", "rollout", "runs", "samplers", "tasks"},
-    "imitation": {
-        "algorithms",
-        "bc",
-        "config",
-        "demos",
-        "harness",
-        "nets",
-        "rollout",
-        "runs",
-        "samplers",
-        "tasks",
-        "trpo",
-    },  # fmt: skip
-    "minari_io": {"demos", "envs", "harness", "rollout", "runs", "samplers", "tasks"},
-    "jobs": {"algorithms", "config", "runs", "tasks", "imitation"},
-    "timings": set(),
-    "jobstate": {"algorithms", "jobs", "runs", "tasks", "timings"},
-    "executors": {"expert", "harness", "imitation", "jobs", "jobstate", "runs", "tasks"},
-    "records": {"runs"},
-    "sweep": {"demos", "executors", "jobs", "jobstate", "records", "runs", "tasks"},
-    "study": set(),
-    "curves": set(),
-    "aggregate": set(),
-    "paper": {"tasks"},
-    "tables": {"algorithms", "paper", "runs", "tasks"},
-    "bands": {"algorithms", "tables"},
-    "accounting": {"algorithms", "lineage", "runs", "tasks"},
-    "diagnose": {
-        "algorithms",
-        "bands",
-        "bc",
-        "config",
-        "demos",
-        "imitation",
-        "lineage",
-        "paper",
-        "runs",
-        "samplers",
-        "tables",
-        "tasks",
-    },  # fmt: skip
-    "figures": {"algorithms", "curves", "paper", "tasks"},
-    "report": {
-        "accounting",
-        "aggregate",
-        "bands",
-        "curves",
-        "figures",
-        "paper",
-        "runs",
-        "study",
-        "tables",
-        "tasks",
-    },
-}
+# The layers, bottom first: a module may import its own folder and the folders before it.
+LAYERS = ("registry", "store", "sim", "learn", "stages", "sweep", "report", "cli")
+TOP = {"__init__", "__main__", "_moved"}  # the package's own files, outside every layer
 HEAVY = {"torch", "gymnasium", "mujoco"}
+# Modules that must import none of HEAVY at all (the report runs without torch installed).
+LIGHT = ("registry", "store", "report/writer", "report/tables", "report/figures",
+         "report/curves", "report/aggregate", "report/study", "report/bands")  # fmt: skip
 
 
-def _imports(path: Path) -> set[str]:
+def _imports(path: Path, top_level_only: bool = False) -> set[str]:
     names = set()
-    for node in ast.walk(ast.parse(path.read_text())):
+    tree = ast.parse(path.read_text())
+    for node in tree.body if top_level_only else ast.walk(tree):
         if isinstance(node, ast.ImportFrom) and node.module:
             names.add(node.module)
         elif isinstance(node, ast.Import):
@@ -103,47 +24,91 @@ def _imports(path: Path) -> set[str]:
     return names
 
 
+def _modules() -> list[Path]:
+    return sorted(p for p in PKG.rglob("*.py") if "__pycache__" not in p.parts)
+
+
+def _layer(path: Path) -> str | None:
+    rel = path.relative_to(PKG)
+    return rel.parts[0] if len(rel.parts) > 1 else None
+
+
+def test_every_module_sits_in_a_layer_folder():
+    loose = {p.stem for p in _modules() if _layer(p) is None} - TOP
+    assert not loose, f"modules outside the layer folders: {loose}"
+    folders = {p.name for p in PKG.iterdir() if p.is_dir() and p.name != "__pycache__"}
+    assert folders == set(LAYERS), f"folders {folders ^ set(LAYERS)} are not in LAYERS"
+    for layer in LAYERS:
+        doc = ast.get_docstring(ast.parse((PKG / layer / "__init__.py").read_text()))
+        assert doc and "import" in doc.lower(), f"{layer}/__init__.py must say what it may import"
+
+
 def test_imports_point_downward():
-    for mod, allowed in ALLOWED.items():
-        path = PKG / f"{mod}.py"
-        if not path.exists():
+    for path in _modules():
+        layer = _layer(path)
+        if layer is None:
             continue
+        allowed = set(LAYERS[: LAYERS.index(layer) + 1])
         used = {n.split(".")[1] for n in _imports(path) if n.startswith("imitate.")}
-        assert used <= allowed, f"{mod} imports {used - allowed}"
+        assert used <= allowed, f"{path.relative_to(PKG)} imports up: {used - allowed}"
 
 
-def test_nothing_imports_cli_and_registry_is_light():
-    for path in PKG.glob("*.py"):
-        assert "imitate.cli" not in _imports(path) or path.name == "__main__.py"
-    for light in (
-        "algorithms",
-        "tasks",
-        "config",
-        "runs",
-        "study",
-        "curves",
-        "aggregate",
-        "bands",
-        "report",
-    ):
-        assert not {n.split(".")[0] for n in _imports(PKG / f"{light}.py")} & HEAVY
+def test_nothing_imports_cli_and_light_modules_stay_light():
+    for path in _modules():
+        if _layer(path) != "cli" and path.name != "__main__.py":
+            assert not any(n.startswith("imitate.cli") for n in _imports(path)), path
+    for light in LIGHT:
+        one = PKG / f"{light}.py"
+        paths = [one] if one.exists() else (PKG / light).glob("*.py")
+        for path in paths:
+            heavy = {n.split(".")[0] for n in _imports(path, top_level_only=True)} & HEAVY
+            assert not heavy, f"{path.relative_to(PKG)} imports {heavy} at module level"
 
 
-def test_readme_architecture_names_every_module():
-    readme = (PKG.parent / "README.md").read_text()
-    section = readme.split("## Architecture", 1)[1].split("\n## ", 1)[0]
-    for path in PKG.glob("*.py"):
-        if path.stem != "__init__":
-            assert f"`{path.stem}`" in section, f"README's architecture lacks {path.stem}"
+def test_package_root_stays_cheap():
+    assert _imports(PKG / "__init__.py") <= {"os", "imitate"}
+    assert not {n.split(".")[0] for n in _imports(PKG / "_moved.py")} & (HEAVY | {"numpy"})
 
 
-def test_every_module_has_a_row_in_the_layer_table():
-    top = {"__init__", "__main__", "cli", "cli_common", "cli_runs"}  # the interface: anything
-    missing = {p.stem for p in PKG.glob("*.py")} - set(ALLOWED) - top
-    assert not missing, f"modules without a layer: {missing}"
-    assert all((PKG / f"{m}.py").exists() for m in ALLOWED), "the table names a missing module"
+def test_development_page_names_every_module():
+    page = (PKG.parent / "docs" / "development.md").read_text()
+    section = page.split("## Architecture", 1)[1].split("\n## ", 1)[0]
+    for layer in LAYERS:
+        assert f"`{layer}/`" in section, f"docs/development.md's architecture lacks {layer}/"
+    for path in _modules():
+        if path.stem not in TOP:
+            assert f"`{path.stem}`" in section, f"the architecture lacks {path.relative_to(PKG)}"
+
+
+def test_tests_mirror_the_layout():
+    tests = PKG.parent / "tests"
+    for folder in (p for p in tests.iterdir() if p.is_dir() and p.name not in ("data",)):
+        if folder.name == "__pycache__":
+            continue
+        assert folder.name in LAYERS, f"tests/{folder.name} is not a layer"
+        for test in folder.glob("test_*.py"):
+            module = test.stem.removeprefix("test_")
+            assert (PKG / folder.name / f"{module}.py").exists(), f"{test} tests no module"
 
 
 def test_no_module_over_350_lines():
-    long = {p.name: n for p in PKG.glob("*.py") if (n := len(p.read_text().splitlines())) > 350}
+    sizes = {str(p.relative_to(PKG)): len(p.read_text().splitlines()) for p in _modules()}
+    long = {name: n for name, n in sizes.items() if n > 350}
     assert not long, f"modules over 350 lines (STYLE.md's budget): {long}"
+
+
+def test_the_flat_layouts_paths_still_import_the_same_modules():
+    import importlib
+
+    from imitate import _moved
+
+    for old, new in _moved.MOVED.items():
+        assert importlib.import_module(f"imitate.{old}") is importlib.import_module(
+            f"imitate.{new}"
+        ), old
+    from imitate.trpo import CostLearner as Old  # a plug-in of the flat layout
+
+    from imitate.learn.trpo import CostLearner
+
+    assert Old is CostLearner
+    assert importlib.import_module("imitate.learn.nets").__spec__.name == "imitate.learn.nets"

@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from imitate.rollout import Batch
-from imitate.tasks import ALGO_VERSIONS
+from imitate.registry.tasks import ALGO_VERSIONS
+from imitate.sim.rollout import Batch
 
 _PATH = Path(__file__).resolve().parents[1] / "scripts" / "halfcheetah_flips.py"
 _spec = importlib.util.spec_from_file_location("halfcheetah_flips", _PATH)

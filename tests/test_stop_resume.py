@@ -9,12 +9,13 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from imitate import imitation, sweep
-from imitate.cli import app
-from imitate.cli_common import describe_until, parse_until
-from imitate.harness import BUDGET_KEYS, RunStopped
-from imitate.runs import ImitateError, file_sha256
-from imitate.tasks import ALGO_VERSIONS, TASKS
+from imitate.cli.app import app
+from imitate.cli.options import describe_until, parse_until
+from imitate.registry.tasks import ALGO_VERSIONS, TASKS
+from imitate.stages import imitation
+from imitate.stages.harness import BUDGET_KEYS, RunStopped
+from imitate.store.runs import ImitateError, file_sha256
+from imitate.sweep import run_all as sweep
 
 CARTPOLE = TASKS["cartpole"]
 TIMING = ("sample_s", "update_s")

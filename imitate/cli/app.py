@@ -1,0 +1,269 @@
+"""The ``imitate`` command line: parse, call a stage, print.  No logic lives here.
+
+Stage modules are imported inside the commands so that ``imitate --help`` and ``imitate tasks``
+stay fast.  Every expected failure (bad input, missing or corrupt files) is an ``ImitateError``
+or ``ValueError`` and is printed as one line with exit code 1, never a traceback.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from imitate.cli.options import (
+    BackendOpt,
+    BatchOpt,
+    ExpertsOpt,
+    RestartOpt,
+    ResultsOpt,
+    SeedOpt,
+    SetOpt,
+    TaskArg,
+    TensorBoardOpt,
+    clean_errors,
+    expert_results,
+    non_negative,
+    positive,
+    task_and_results,
+    task_with_budget,
+)
+from imitate.cli.runs import diagnose_cmd, in_flight_cmd, report_cmd, run_all_cmd, run_cmd
+from imitate.registry.tasks import TASKS, get_task
+from imitate.store.runs import ImitateError
+
+PolicyOpt = Annotated[Path | None, typer.Option(help="Policy file (default: TASK's expert).")]
+
+app = typer.Typer(
+    add_completion=False,
+    no_args_is_help=True,
+    help="Regenerate the experiments of GAIL (Ho & Ermon 2016): experts, data, BC/FEM/GTAL/GAIL.",
+)
+
+
+@app.command("tasks")
+def tasks_cmd() -> None:
+    """Print the task registry: the paper's per-task settings and our deviations."""
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title="imitate tasks (values from SPEC.md and the paper's App. B)")
+    for col in ("task", "env (paper's)", "cap", "obs", "act", "sub", "sizes", "runs",
+                "Table 2 iters x pairs", "expert budget"):  # fmt: skip
+        table.add_column(col)
+    for t in TASKS.values():
+        table.add_row(
+            t.name,
+            f"{t.env_id} ({t.paper_env_id})",
+            str(t.horizon),
+            f"{t.obs_dim}" + (f" ({t.paper_obs_dim})" if t.obs_dim != t.paper_obs_dim else ""),
+            f"{t.act_dim} {'discrete' if t.discrete else 'cont.'}",
+            str(t.subsample_every),
+            ",".join(map(str, t.dataset_sizes)),
+            str(t.seeds),
+            f"{t.imitation_iters} ({t.paper_iters}) x {t.steps_per_iter}",
+            f"{t.expert_iters} x {t.expert_batch}",
+        )
+    console = Console(width=max(130, Console().width))
+    console.print(table)
+    console.print("Deviations from the paper:")
+    for t in TASKS.values():
+        for note in t.notes:
+            console.print(f"  {t.name}: {note}")
+
+
+@app.command("train-expert")
+@clean_errors
+def train_expert_cmd(
+    task: TaskArg,
+    iterations: Annotated[int | None, typer.Option(help="TRPO iterations.")] = None,
+    batch_size: BatchOpt = None,
+    seed: SeedOpt = 0,
+    results: ResultsOpt = Path("results"),
+    set_: SetOpt = None,
+    force: RestartOpt = False,
+    backend: BackendOpt = "gymnasium",
+    tensorboard: TensorBoardOpt = None,
+) -> None:
+    """Train TASK's expert with the paper's TRPO on the true reward (resumes if interrupted)."""
+    t = task_with_budget(task, iterations, batch_size)
+    non_negative("--seed", seed)
+    from imitate.stages.expert import train_expert
+
+    record = train_expert(t, results, seed, iterations, batch_size, set_ or [], force, backend,
+                          tensorboard=tensorboard)  # fmt: skip
+    typer.echo(
+        f"{task} expert: {record['mean']:.2f} +/- {record['std']:.2f} over {record['episodes']} "
+        f"deterministic rollouts -> {results / 'experts' / task}"
+    )
+
+
+@app.command("evaluate")
+@clean_errors
+def evaluate_cmd(
+    task: TaskArg,
+    policy: PolicyOpt = None,
+    episodes: Annotated[int, typer.Option(help="Rollouts.")] = 50,
+    stochastic: Annotated[bool, typer.Option(help="Sample actions instead of the mode.")] = False,
+    random: Annotated[bool, typer.Option("--random", help="Uniform random actions.")] = False,
+    seed: SeedOpt = 0,
+    results: ResultsOpt = Path("results"),
+    json_out: Annotated[Path | None, typer.Option("--json", help="Also write the record.")] = None,
+    backend: BackendOpt = "gymnasium",
+    experts: ExpertsOpt = "ours",
+) -> None:
+    """Score a saved policy (or the uniform-random policy) on TASK by its true return."""
+    t, results = task_and_results(task, seed, results, experts)
+    positive("--episodes", episodes)
+    if random and policy is not None:
+        raise ImitateError("--random and --policy exclude each other")
+    import torch
+
+    from imitate.sim.rollout import evaluate
+    from imitate.sim.samplers import make_sampler
+    from imitate.stages.expert import evaluation, load_policy
+    from imitate.store.runs import provenance, write_json
+
+    torch.set_num_threads(1)
+    sampler = make_sampler(t, backend=backend)
+    if random:
+        actor, what = sampler.random_actor(), "random"
+    else:
+        path = policy or results / "experts" / task / "policy.pt"
+        pol, _ = load_policy(path, t)
+        actor, what = pol.actor(deterministic=not stochastic), str(path)
+    ev = evaluate(sampler, actor, episodes, seed)
+    record = evaluation(ev.returns, ev.lengths, policy=what, stochastic=stochastic, seed=seed,
+                        backend=backend)  # fmt: skip
+    if json_out is not None:
+        write_json(json_out, {**record, "task": task, **provenance()})
+    typer.echo(json.dumps({k: record[k] for k in ("policy", "mean", "std", "episodes")}))
+
+
+@app.command("import-expert")
+@clean_errors
+def import_expert_cmd(
+    task: TaskArg,
+    results: ResultsOpt = Path("results"),
+    force: Annotated[bool, typer.Option(help="Import again over an imported expert.")] = False,
+    episodes: Annotated[int, typer.Option(help="Rollouts of its eval.json, each mode.")] = 50,
+    seed: SeedOpt = 0,
+) -> None:
+    """Import the authors' expert for TASK (their published snapshot) into results/authors/."""
+    t = get_task(task)
+    positive("--episodes", episodes)
+    non_negative("--seed", seed)
+    from imitate.stages.authors import import_expert
+    from imitate.store.runs import expert_dir
+
+    rec = import_expert(t, results, force, episodes, seed)
+    sto = rec["stochastic"]
+    typer.echo(
+        f"{task}: the authors' expert, {rec['episodes']} episodes: deterministic "
+        f"{rec['mean']:.2f} +/- {rec['std']:.2f}, stochastic {sto['mean']:.2f} +/- "
+        f"{sto['std']:.2f} -> {expert_dir(expert_results(results, 'authors'), task)}"
+    )
+
+
+@app.command("sample-data")
+@clean_errors
+def sample_data_cmd(
+    task: TaskArg,
+    trajectories: Annotated[
+        int | None, typer.Option(help="Trajectories to sample (default: the paper's count).")
+    ] = None,
+    expert: Annotated[Path | None, typer.Option(help="Expert policy file.")] = None,
+    seed: SeedOpt = 0,
+    results: ResultsOpt = Path("results"),
+    show: Annotated[
+        bool, typer.Option("--show", help="Only print pairs per dataset size (existing dataset).")
+    ] = False,
+    force: Annotated[
+        bool, typer.Option(help="Resample even if a matching dataset exists.")
+    ] = False,
+    backend: BackendOpt = "gymnasium",
+    order: Annotated[
+        str,
+        typer.Option(
+            help="finish: the paper's n + W - 1 trajectories in finishing order; "
+            "start: exactly n, trajectory i the i-th started (unbiased)."
+        ),
+    ] = "finish",
+    workers: Annotated[
+        int | None,
+        typer.Option(help="W, rollouts at once (default: the task's, 7 classic, 4 MuJoCo)."),
+    ] = None,
+    experts: ExpertsOpt = "ours",
+) -> None:
+    """Sample TASK's expert dataset (stochastic expert) and the Table 1 figures."""
+    t, results = task_and_results(task, seed, results, experts)
+    positive("--trajectories", trajectories)
+    from imitate.stages.demos import data_dir, load_dataset, sample_data, subsample
+
+    if not show:
+        positive("--workers", workers)
+        meta = sample_data(t, results, trajectories, expert, seed, force, backend, order, workers)
+        typer.echo(
+            f"{task}: {meta.get('stored', meta['trajectories'])} trajectories "
+            f"({meta['trajectories']} requested, order {meta.get('sampling', {}).get('order')}), "
+            f"{meta['pairs']} pairs, expert return "
+            f"{meta['return_mean']:.2f} +/- {meta['return_std']:.2f} -> {data_dir(results, task)}"
+        )
+    data = load_dataset(data_dir(results, task) / "demos.npz", t)
+    typer.echo(f"dataset size -> (s, a) pairs after subsampling every {t.subsample_every}:")
+    typer.echo(f"{'trajectories':>12} {'ours':>6} {'paper':>6}")
+    for k, paper in zip(t.dataset_sizes, t.paper_pairs, strict=True):
+        ours = (
+            str(len(subsample(data, k, t.subsample_every).obs)) if k <= len(data.lengths) else "-"
+        )
+        typer.echo(f"{k:>12} {ours:>6} {paper:>6}")
+
+
+@app.command("export-data")
+@clean_errors
+def export_data_cmd(
+    task: TaskArg,
+    minari: Annotated[bool, typer.Option("--minari", help="Write a local Minari dataset.")] = False,
+    dataset_id: Annotated[
+        str | None, typer.Option(help="Minari dataset id (default imitate/TASK/expert-v0).")
+    ] = None,
+    results: ResultsOpt = Path("results"),
+    force: Annotated[bool, typer.Option(help="Replace an existing Minari dataset.")] = False,
+) -> None:
+    """Export TASK's expert dataset (full episodes, reference scores) as a Minari dataset."""
+    t = get_task(task)
+    if not minari:
+        raise ImitateError("choose a format: --minari")
+    from imitate.stages.minari_io import export_minari
+
+    out = export_minari(t, results, dataset_id, force)
+    typer.echo(f"{task}: Minari dataset {out['id']}: {out['episodes']} episodes, "
+               f"{out['steps']} steps; minari.load_dataset({out['id']!r}) reads it")  # fmt: skip
+
+
+@app.command("import-data")
+@clean_errors
+def import_data_cmd(
+    task: TaskArg,
+    minari: Annotated[str, typer.Option("--minari", help="Local Minari dataset id to import.")],
+    results: ResultsOpt = Path("results"),
+    force: Annotated[bool, typer.Option(help="Replace an existing dataset.")] = False,
+) -> None:
+    """Import a local Minari dataset of TASK's env as results/data/TASK (same contract)."""
+    t = get_task(task)
+    from imitate.stages.minari_io import import_minari
+
+    meta = import_minari(t, results, minari, force)
+    typer.echo(f"{task}: imported {minari}: {meta['trajectories']} trajectories, "
+               f"{meta['pairs']} pairs, return {meta['return_mean']:.2f} -> "
+               f"{results / 'data' / task}")  # fmt: skip
+
+
+# Registered here, after the stage commands, in the order of the README
+app.command("run")(run_cmd)
+app.command("run-all")(run_all_cmd)
+app.command("in-flight")(in_flight_cmd)
+app.command("report")(report_cmd)
+app.command("diagnose")(diagnose_cmd)

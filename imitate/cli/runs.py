@@ -1,0 +1,324 @@
+"""The ``run``, ``run-all``, ``in-flight`` and ``report`` commands (registered by ``cli``)."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from imitate.cli.options import (
+    BackendOpt,
+    BatchOpt,
+    ExpertsOpt,
+    RestartOpt,
+    ResultsOpt,
+    SetOpt,
+    TaskArg,
+    TensorBoardOpt,
+    clean_errors,
+    describe_until,
+    expert_results,
+    non_negative,
+    parse_sizes,
+    parse_until,
+    positive,
+    task_with_budget,
+)
+from imitate.store.runs import ImitateError
+
+
+@clean_errors
+def run_cmd(
+    algo: Annotated[
+        str, typer.Argument(help="bc, fem, gtal, gail, an installed plug-in, or MODULE:CLASS.")
+    ],
+    task: TaskArg,
+    trajectories: Annotated[int, typer.Option(help="Dataset size k (expert trajectories).")],
+    seed: Annotated[int, typer.Option(help="Run seed.")] = 0,
+    iterations: Annotated[
+        int | None, typer.Option(help="TRPO iterations (BC: minibatch steps); default Table 2.")
+    ] = None,
+    batch_size: BatchOpt = None,
+    causal_entropy: Annotated[float, typer.Option(help="Causal-entropy weight lambda.")] = 0.0,
+    results: ResultsOpt = Path("results"),
+    set_: SetOpt = None,
+    force: RestartOpt = False,
+    backend: BackendOpt = "gymnasium",
+    tensorboard: TensorBoardOpt = None,
+    experts: ExpertsOpt = "ours",
+) -> None:
+    """Run one imitation run of ALGO on TASK's expert dataset (resumes if interrupted)."""
+    t = task_with_budget(task, iterations, batch_size)
+    non_negative("--seed", seed)
+    results = expert_results(results, experts)
+    from imitate.stages.imitation import run, run_dir
+
+    record = run(t, algo, trajectories, seed, results, iterations, batch_size, causal_entropy,
+                 set_ or [], force, backend=backend, tensorboard=tensorboard)  # fmt: skip
+    from imitate.registry.algorithms import resolve
+
+    out = run_dir(results, task, resolve(algo).name, trajectories, seed, causal_entropy)
+    typer.echo(
+        f"{algo} {task} k={trajectories} seed={seed}: {record['mean']:.2f} +/- {record['std']:.2f}"
+        f" over {record['episodes']} deterministic rollouts -> {out}"
+    )
+
+
+@clean_errors
+def run_all_cmd(
+    tasks: Annotated[
+        str, typer.Option(help="Tasks or groups (classic, reacher, mujoco, all), comma-separated.")
+    ] = "cartpole",
+    algos: Annotated[
+        str, typer.Option(help="Algorithms, comma-separated (built in, plug-ins, MODULE:CLASS).")
+    ] = "bc,fem,gtal,gail",
+    preset: Annotated[
+        str, typer.Option(help="paper, quick (paper budget, 1 run at the end sizes) or smoke.")
+    ] = "quick",
+    seeds: Annotated[int | None, typer.Option(help="Runs per cell (default: preset's).")] = None,
+    sizes: Annotated[
+        str | None,
+        typer.Option(help="Only these dataset sizes, comma-separated (default: the preset's)."),
+    ] = None,
+    jobs: Annotated[int | None, typer.Option(help="Parallel workers (default: cores).")] = None,
+    executor: Annotated[str, typer.Option(help="local or ray.")] = "local",
+    ray_address: Annotated[
+        str | None, typer.Option(help="Ray cluster address (auto: join a running one).")
+    ] = None,
+    dry_run: Annotated[bool, typer.Option(help="Only print the grid and what is left.")] = False,
+    results: ResultsOpt = Path("results"),
+    force: Annotated[bool, typer.Option(help="Redo finished runs.")] = False,
+    backend: BackendOpt = "gymnasium",
+    until: Annotated[
+        str | None,
+        typer.Option(
+            help="HH:MM (local, next occurrence) or an ISO time: start no run that "
+            "would end later, and stop runs in flight then, keeping checkpoints."
+        ),
+    ] = None,
+    fill: Annotated[
+        bool,
+        typer.Option(
+            help="With --until: start runs until then even if they cannot finish; they "
+            "stop at --until with their checkpoints, so no core idles before it."
+        ),
+    ] = False,
+    tensorboard: TensorBoardOpt = None,
+    interleave: Annotated[
+        bool,
+        typer.Option(
+            help="Every task's smallest and largest sizes first, task by task, "
+            "instead of one task's whole block after another."
+        ),
+    ] = False,
+    report: Annotated[
+        bool,
+        typer.Option(
+            help="Write the report when the sweep ends. --no-report where several run-all "
+            "processes share one results directory: run `imitate report` once after."
+        ),
+    ] = True,
+    experts: ExpertsOpt = "ours",
+) -> None:
+    """Run the whole pipeline: missing experts, datasets, then every run of the grid."""
+    import os
+
+    from imitate.sweep import run_all as sweep
+
+    base, results = results, expert_results(results, experts)
+
+    task_list = sweep.resolve_tasks(tasks)
+    algo_list = [a.strip() for a in algos.split(",") if a.strip()]
+    if not algo_list:
+        raise ImitateError("no algorithms given")
+    size_list = parse_sizes(sizes) if sizes is not None else None
+    jobs_grid = sweep.grid(task_list, algo_list, preset, seeds, backend, size_list)  # validates
+    positive("--jobs", jobs)
+    if executor not in ("local", "ray"):
+        raise ImitateError(f"unknown executor {executor!r}; choose local or ray")
+    stop_at = parse_until(until) if until is not None else None
+    if fill and stop_at is None:
+        raise ImitateError("--fill needs --until (the time at which the started runs stop)")
+    if stop_at is not None:
+        typer.echo(describe_until(stop_at))
+    if report:
+        from imitate.report.aggregate import reps
+
+        reps()  # a bad $IMITATE_BOOTSTRAP_REPS is refused before the sweep, not after it
+    if dry_run:
+        rows = sweep.dry_run(jobs_grid, results, preset)
+        typer.echo(f"{'task':12} {'algo':14} {'done':>5} {'stale':>6} {'pending':>8} {'failed':>7} "
+                   f"{'env steps left':>15} {'core-h left':>11}  why stale")  # fmt: skip
+        for r in rows:
+            typer.echo(f"{r['task']:12} {r['algo']:14} {r['done']:5} {r['stale']:6} "
+                       f"{r['pending']:8} {r['failed']:7} {r['env_steps_left']:15,} "
+                       f"{_core_hours(r['core_h_left'], r['unestimated']):>11}  "
+                       f"{r['why_stale']}".rstrip())  # fmt: skip
+        unestimated = sum(r["unestimated"] for r in rows)
+        typer.echo(f"total: {sum(r['done'] for r in rows)} done, "
+                   f"{sum(r['stale'] for r in rows)} stale (rerun), "
+                   f"{sum(r['pending'] for r in rows)} pending, "
+                   f"{sum(r['failed'] for r in rows)} failed; "
+                   f"env steps left: {sum(r['env_steps_left'] for r in rows):,}; "
+                   f"core-hours left at the pace measured here: "
+                   f"{_core_hours(sum(r['core_h_left'] for r in rows), unestimated)}"
+                   + (f" ({unestimated} job{'s' * (unestimated != 1)} with nothing measured "
+                      "to go by)"
+                      if unestimated else ""))  # fmt: skip
+        return
+    if experts.lower() == "authors":  # their experts are imported, never trained
+        from imitate.registry.tasks import get_task
+        from imitate.stages.authors import authors_expert, import_expert
+
+        for name in task_list:
+            authors_expert(get_task(name))  # every task has one, or nothing starts
+        for name in task_list:
+            import_expert(get_task(name), base)
+    run_jobs = jobs or os.cpu_count() or 1
+    ex = sweep.local_executor(run_jobs) if executor == "local" else sweep.ray_executor(ray_address)
+    t0 = time.monotonic()
+    counts = sweep.sweep(task_list, algo_list, preset, results, ex, seeds, force, typer.echo,
+                         backend, {"jobs": run_jobs, "executor": executor, "until": until,
+                                   "fill": fill},
+                         stop_at, tensorboard, interleave, fill, size_list)  # fmt: skip
+    from imitate.report.writer import paper_cells, write_report
+
+    paper = {(p.task, p.trajectories, p.algo, float(p.causal_entropy)): p
+             for p in paper_cells().itertuples()}  # fmt: skip
+    typer.echo(f"{'task':12} {'k':>4} {'algo':12} {'runs':>4} {'ours':>18} {'paper':>18} "
+               f"{'band':>9}  in band")  # fmt: skip
+    for r in sweep.summary(jobs_grid, results):
+        algo = r["algo"] + (f" l={r['causal_entropy']:g}" if r["causal_entropy"] else "")
+        ours = "not run" if r["mean"] is None else f"{r['mean']:.2f} +/- {r['std']:.2f}"
+        p = paper.get((r["task"], r["trajectories"], r["algo"], float(r["causal_entropy"])))
+        theirs = "-" if p is None else f"{p.mean:.2f} +/- {p.std:.2f}"
+        band = "" if p is None else f"+/- {p.band:.1f}"
+        inside = ("" if p is None or r["mean"] is None
+                  else "yes" if abs(r["mean"] - p.mean) <= p.band else "NO")  # fmt: skip
+        typer.echo(f"{r['task']:12} {r['trajectories']:4} {algo:12} {r['runs']:4} {ours:>18} "
+                   f"{theirs:>18} {band:>9}  {inside}")  # fmt: skip
+    root = sweep.get_preset(preset).root  # runs, runs-quick, ...
+    # A sweep stopped at --until by a kill mid-report leaves a half-written report; with
+    # --no-report, parallel sweeps leave results/report alone and it is written once, after.
+    out = results / root.replace("runs", "report", 1)
+    info = write_report(results, out, root) if report else None
+    typer.echo(f"sweep finished in {time.monotonic() - t0:.0f}s: {counts['done']} ran, "
+               f"{counts['skipped']} already done, {counts['failed']} failed, "
+               f"{counts['locked']} left to another sweep")  # fmt: skip
+    if counts["stopped"] or counts["deferred"]:
+        typer.echo(f"--until: {counts['stopped']} runs stopped with their checkpoints, "
+                   f"{counts['deferred']} not started. Commit the checkpoints (git add -f "
+                   f"$(imitate in-flight --results {results}) && git add -A {results} && git "
+                   "commit) and rerun this command to resume, on any machine.")  # fmt: skip
+    if info is not None:
+        typer.echo(f"report of {info['runs']} runs, with the paper's numbers beside ours: "
+                   f"{info['out']}/README.md")  # fmt: skip
+    else:
+        flags = "" if root == "runs" else f" --runs {root} --out {out}"
+        typer.echo(f"--no-report: {out} not written; `imitate report --results {results}"
+                   f"{flags}` writes it")  # fmt: skip
+    if counts["failed"]:
+        raise ImitateError(f"{counts['failed']} jobs failed (see failed.json); rerun to retry")
+
+
+def _core_hours(hours: float, unestimated: int) -> str:
+    """Estimated core-hours as printed: "+" where some jobs had no estimate, "-" for none left."""
+    if unestimated and not hours:
+        return "?"
+    return f"{hours:.1f}" + ("+" if unestimated else "") if hours or unestimated else "-"
+
+
+@clean_errors
+def in_flight_cmd(results: ResultsOpt = Path("results")) -> None:
+    """Print the checkpoint of every unfinished imitation run, one path a line.
+
+    Run checkpoints are git-ignored (a finished run deletes its own); before a machine stops,
+    ``git add -f $(imitate in-flight)`` commits those of runs in flight, so that the next
+    ``run-all`` resumes them bit-identically.  The runs on the authors' experts
+    (``RESULTS/authors``) are listed too.
+    """
+    from imitate.store.runs import unfinished_checkpoints
+
+    for root in (results, expert_results(results, "authors")):
+        for ckpt in unfinished_checkpoints(root):
+            typer.echo(str(ckpt))
+
+
+@clean_errors
+def diagnose_cmd(
+    algo: Annotated[
+        str | None, typer.Argument(help="bc, fem, gtal, gail or a plug-in's name.")
+    ] = None,
+    task: Annotated[str | None, typer.Argument(help="Task name (see `imitate tasks`).")] = None,
+    trajectories: Annotated[
+        int | None, typer.Option(help="Dataset size k (expert trajectories).")
+    ] = None,
+    causal_entropy: Annotated[float, typer.Option(help="Causal-entropy weight lambda.")] = 0.0,
+    all_cells: Annotated[
+        bool,
+        typer.Option("--all", help="Every Table 3 cell outside the band, into one file (--out)."),
+    ] = False,
+    out: Annotated[
+        Path | None,
+        typer.Option(help="With --all: the file to write (default RESULTS/report/diagnoses.md)."),
+    ] = None,
+    results: ResultsOpt = Path("results"),
+    experts: ExpertsOpt = "ours",
+) -> None:
+    """What one Table 3 cell's runs did, beside the paper: for a cell outside the band.
+
+    ``--all`` writes the diagnosis of every cell outside the band to one Markdown file.
+    """
+    from imitate.registry.algorithms import UnknownAlgorithm, resolve
+    from imitate.registry.tasks import get_task
+    from imitate.report.diagnose import diagnose, diagnose_all
+    from imitate.store.runs import atomic_write_bytes
+
+    results = expert_results(results, experts)
+    if all_cells:
+        if algo is not None or task is not None or trajectories is not None:
+            raise ImitateError("--all diagnoses every cell outside the band: give it no ALGO, "
+                               "TASK or --trajectories")  # fmt: skip
+        if not (results / "runs").is_dir():
+            raise ImitateError(f"no runs under {results / 'runs'}")
+        text, n = diagnose_all(results)
+        path = out or results / "report" / "diagnoses.md"
+        if path.is_dir():
+            raise ImitateError(f"--out {path} is a directory; give a file name")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_bytes(path, text.encode())
+        typer.echo(f"{n} cell{'s' * (n != 1)} outside the paper's band, diagnosed: {path}")
+        return
+    if out is not None:
+        raise ImitateError("--out goes with --all (one cell's diagnosis is printed)")
+    if algo is None or task is None or trajectories is None:
+        raise ImitateError("give ALGO TASK --trajectories K (one cell), or --all")
+    positive("--trajectories", trajectories)
+    try:
+        name = resolve(algo).name
+    except UnknownAlgorithm as e:
+        raise ImitateError(str(e)) from None
+    typer.echo(diagnose(results, get_task(task), name, trajectories, causal_entropy))
+
+
+@clean_errors
+def report_cmd(
+    results: ResultsOpt = Path("results"),
+    out: Annotated[
+        Path | None, typer.Option(help="Output directory (default results/report).")
+    ] = None,
+    runs: Annotated[str, typer.Option(help="Runs folder under --results (runs, runs-quick).")] = (
+        "runs"
+    ),
+) -> None:
+    """Write Tables 1-3 (Markdown, CSV, LaTeX), Figure 1 and learning curves beside the paper's."""
+    from imitate.report.writer import write_report
+
+    if not results.is_dir():
+        raise ImitateError(f"results directory {results} does not exist")
+    info = write_report(results, out, runs)
+    for p in info["problems"]:
+        typer.echo(p, err=True)
+    typer.echo(f"report of {info['runs']} runs ({info['cells']} Table 3 cells) -> {info['out']}")

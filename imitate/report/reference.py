@@ -1,0 +1,225 @@
+"""The authors' raw results as a reference: one row per training run of theirs (no torch).
+
+``ho2016/results/{classic,entreg,humanoid}_results.h5`` hold, per run, all 53 evaluation
+returns (``ho2016/README.md``); the mean of the per-run means and their population std are the
+appendix's Table 3 to the printed digits, which ``reference_check`` shows.  ``versus_authors``
+compares our runs of a cell with theirs run by run: a two-sided Welch t-test and a
+Mann-Whitney U test of the per-run means.  The verdict is Mann-Whitney's: per-run means of
+these tasks are bounded and often tied at the task's ceiling (CartPole's 200), where a t-test's
+normality does not hold and its p is undefined for two constant samples; the rank test needs
+neither.  With few runs it is weak (one run of ours against seven of theirs never gives
+p < .05), so the band stays the first test and the p-value says whether a miss is evidence.
+"""
+
+from __future__ import annotations
+
+import io
+import pickle
+from functools import cache
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from imitate.registry.authors import ho2016_file
+
+RESULT_FILES = ("classic", "entreg", "humanoid")
+# The authors' algorithm names (ho2016/README.md) -> ours and the causal-entropy weight.
+ALGS = {"bclone": ("bc", 0.0), "fem": ("fem", 0.0), "simplex": ("gtal", 0.0), "ga": ("gail", 0.0),
+        "ga_entreg0": ("gail", 0.0), "ga_entreg-3": ("gail", 1e-3), "ga_entreg-2": ("gail", 1e-2),
+        "ga_entreg-1": ("gail", 1e-1)}  # fmt: skip
+# What a Python 2 pandas pickle of numpy arrays needs, and nothing else: the file is data.
+_ALLOWED = {("numpy.core.multiarray", "_reconstruct"), ("numpy", "ndarray"), ("numpy", "dtype"),
+            ("numpy.core.multiarray", "scalar")}  # fmt: skip
+
+
+class _ArraysOnly(pickle.Unpickler):
+    def find_class(self, module: str, name: str) -> Any:
+        if (module, name) not in _ALLOWED:
+            raise pickle.UnpicklingError(f"{module}.{name} is not allowed in a results file")
+        return super().find_class(module, name)
+
+
+def read_results(name: str) -> pd.DataFrame:
+    """One results file, one row per run: task, algo, causal_entropy, trajectories, run, returns."""
+    import h5py
+
+    path = ho2016_file("results", f"{name}_results.h5")
+    with h5py.File(path, "r") as f:
+        g = f["results"]
+        ints = dict(zip([x.decode() for x in g["block0_items"][...]], g["block0_values"][...].T,
+                        strict=True))  # fmt: skip
+        items = [x.decode() for x in g["block1_items"][...]]
+        blob = bytes(g["block1_values"][0])
+    objs = _ArraysOnly(io.BytesIO(blob), encoding="latin1").load()
+    col = {c: i for i, c in enumerate(items)}
+    rows = []
+    for i, r in enumerate(objs):
+        algo, lam = ALGS[r[col["alg"]]]
+        returns = np.asarray(r[col["alg_traj_returns"]], dtype=np.float64)
+        rows.append({"task": r[col["task"]], "algo": algo, "causal_entropy": lam,
+                     "trajectories": int(ints["num_trajs"][i]), "run": int(ints["run"][i]),
+                     "episodes": len(returns), "mean_return": float(returns.mean()),
+                     "returns": returns})  # fmt: skip
+    return pd.DataFrame(rows)
+
+
+@cache
+def authors_runs() -> pd.DataFrame:
+    """Every run of the three files (336 classic, 105 Reacher, 12 Humanoid)."""
+    return pd.concat([read_results(n) for n in RESULT_FILES], ignore_index=True)
+
+
+KEYS = ["task", "trajectories", "algo", "causal_entropy"]
+
+
+def reference_cells(ref: pd.DataFrame) -> pd.DataFrame:
+    """Per cell: runs, and the mean and population std of the per-run means (Table 3's rule)."""
+    g = ref.groupby(KEYS).mean_return
+    return pd.DataFrame({"runs": g.size(), "mean": g.mean(), "std": g.std(ddof=0)}).reset_index()
+
+
+def reference_check(ref: pd.DataFrame, paper: pd.DataFrame) -> pd.DataFrame:
+    """The authors' cells beside the appendix's Table 3, and whether they agree to 2 decimals.
+
+    Only the cells the paper prints (not Reacher's λ = 0.1); Humanoid's one-run cells have no
+    printed std, so their means alone are compared.
+    """
+    cells = reference_cells(ref).merge(paper[[*KEYS, "mean", "std"]], on=KEYS, how="left",
+                                       suffixes=("", "_paper"))  # fmt: skip
+    cells = cells[cells.mean_paper.notna()].reset_index(drop=True)  # λ = 0.1 is not in the paper
+    same_std = cells["std_paper"].isna() | (cells["std"].round(2) == cells["std_paper"].round(2))
+    cells["equal"] = (cells["mean"].round(2) == cells["mean_paper"].round(2)) & same_std
+    return cells
+
+
+def versus_authors(ours: pd.DataFrame, ref: pd.DataFrame, paper: pd.DataFrame) -> pd.DataFrame:
+    """Per cell with runs on both sides: our runs against the authors', Welch and Mann-Whitney.
+
+    ``ours`` has a row per run of ours (``mean_return``); ``paper`` is ``paper_cells()`` (its
+    band).  Rows with no scipy installed carry no p-values.
+    """
+    try:
+        from scipy import stats
+    except ImportError:  # pragma: no cover - scipy comes with the stats extra
+        stats = None
+    rows = []
+    band = paper.set_index(KEYS)["band"]
+    for key, theirs in ref.groupby(KEYS):
+        mine = ours[(ours[KEYS] == pd.Series(key, index=KEYS)).all(axis=1)]
+        if mine.empty:
+            continue
+        a, b = mine.mean_return.astype(float).to_numpy(), theirs.mean_return.to_numpy()
+        welch = mwu = float("nan")
+        if stats is not None:
+            if len(a) > 1 and (a.std() > 0 or b.std() > 0):
+                welch = float(stats.ttest_ind(a, b, equal_var=False).pvalue)
+            if not (np.all(a == a[0]) and np.all(b == a[0])):  # two identical constants: no test
+                mwu = float(stats.mannwhitneyu(a, b, alternative="two-sided").pvalue)
+            else:
+                mwu = 1.0
+        cut = band.get(key, float("nan"))
+        rows.append(dict(zip(KEYS, key, strict=True)) | {
+            "runs (ours)": len(a), "ours": a.mean(), "runs (authors)": len(b),
+            "authors": b.mean(), "in band": bool(abs(a.mean() - b.mean()) <= cut),
+            "p (Welch)": welch, "p (Mann-Whitney)": mwu,
+            "verdict": _verdict(mwu),
+        })  # fmt: skip
+    return pd.DataFrame(rows)
+
+
+def _verdict(p: float) -> str:
+    if np.isnan(p):
+        return "no test"
+    return "differ (p < .05)" if p < 0.05 else "no evidence of a difference"
+
+
+def _fmt(df: pd.DataFrame) -> pd.DataFrame:
+    out = df.copy()
+    for c in out.columns:
+        if c.startswith("p ("):
+            out[c] = [("—" if np.isnan(v) else f"{v:.3f}") for v in out[c]]
+        elif c in ("ours", "authors", "mean", "std", "mean_paper", "std_paper"):
+            out[c] = [f"{v:,.2f}" for v in out[c]]
+    return out
+
+
+def authors_experts_table(t3_authors: pd.DataFrame, t3_ours: pd.DataFrame) -> pd.DataFrame:
+    """Table 3 on the authors' experts, beside ours on our experts and the paper, cell by cell.
+
+    Both inputs are ``with_scaled(table3(...))`` frames; only cells run on the authors' data.
+    """
+    from imitate.report.tables import pm
+
+    mine = t3_ours.set_index(KEYS)
+    rows = []
+    for r in t3_authors[t3_authors.runs > 0].itertuples():
+        key = (r.task, r.trajectories, r.algo, r.causal_entropy)
+        o = mine.loc[key] if key in mine.index else None
+        ours_in = None if o is None or not o.runs else abs(o["mean"] - r.paper_mean) <= r.band
+        rows.append({
+            "task": r.task, "k": r.trajectories, "algo": r.algo,
+            "on the authors' experts": f"{pm(r.mean, r.std)} [{r.runs}]",
+            "on ours": "not run" if o is None or not o.runs else f"{pm(o['mean'], o['std'])} "
+                       f"[{o.runs}]",
+            "paper": pm(r.paper_mean, r.paper_std), "band": f"± {r.band:,.1f}",
+            "in band (authors' experts)": "yes" if abs(r.mean - r.paper_mean) <= r.band else "NO",
+            "in band (ours)": "—" if ours_in is None else ("yes" if ours_in else "NO"),
+        })  # fmt: skip
+    return pd.DataFrame(rows)
+
+
+def authors_sections(results: Path, t3_ours: pd.DataFrame, ours_runs: pd.DataFrame,
+                     out: Path) -> list[str]:  # fmt: skip
+    """The report's Markdown on the authors' experts and raw results (files beside it)."""
+    from imitate.registry.paper import paper_cells, with_scaled
+    from imitate.report.study import entropy_test
+    from imitate.report.tables import collect, table1, table3, write_table
+
+    lines: list[str] = []
+    root = results / "authors"
+    if (root / "runs").is_dir():
+        got = collect(root).runs
+        runs = got[got.stale == ""].reset_index(drop=True)
+        if len(runs):
+            t3a = with_scaled(table3(runs), table1(root))
+            md = write_table(out, "table3_authors_experts", authors_experts_table(t3a, t3_ours))
+            lines += [
+                "## Table 3 on the authors' experts",
+                "",
+                "The same algorithms, budgets and evaluation, on datasets sampled by our pool "
+                "(the paper's rule) from the authors' own expert snapshots "
+                "(`imitate import-expert`, `run-all --experts authors`, `results/authors/`), "
+                "beside our runs on our experts and the paper. [n] is the number of runs.",
+                "",
+                md,
+                "",
+            ]
+    ref = authors_runs()
+    paper = paper_cells()
+    check = reference_check(ref, paper)
+    versus = versus_authors(ours_runs, ref, paper)
+    md_vs = write_table(out, "versus_authors", _fmt(versus)) if len(versus) else "No cell run."
+    ent = entropy_test(ref)
+    md_ent = write_table(out, "reacher_entropy_test_authors", ent) if len(ent) else ""
+    lines += [
+        "## The authors' raw results (reference)",
+        "",
+        f"The authors published every run behind Table 3's classic, Reacher and Humanoid rows "
+        f"({len(ref)} runs, each with its {ref.episodes.min()} to {ref.episodes.max()} "
+        "evaluation returns; "
+        f"`imitate/registry/ho2016/`). Their per-cell mean of per-run means and population std "
+        f"equal the appendix's Table 3 in {int(check.equal.sum())} of the {len(check)} cells it "
+        "prints. "
+        "Our runs (on our experts) against theirs, run by run: the verdict is the two-sided "
+        "Mann-Whitney U test of the per-run means (bounded, often tied returns; a t-test's "
+        "normality does not hold there); Welch's t-test is shown beside it. With few runs "
+        "the test is weak, so the band stays the first test.",
+        "",
+        md_vs,
+        "",
+        *(["The paper's causal-entropy test reproduced on the authors' own Reacher runs "
+           "(one-sided rank-sum, GAIL at λ against λ = 0):", "", md_ent, ""] if md_ent else []),
+    ]  # fmt: skip
+    return lines

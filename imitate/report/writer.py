@@ -1,0 +1,279 @@
+"""Stage 4: Tables 1-3 and Figure 1 of the paper, ours beside theirs (App. B; SPEC.md section 7).
+
+Reads files only (``config.json``, ``eval.json``, ``progress.csv``, ``table1.json``) and never
+imports torch, so it runs in seconds anywhere.  A Table 3 cell is, as in the camera-ready
+appendix, the mean over runs of each run's mean return, +/- the population std across runs of
+those per-run means; a cell of one run (no spread across runs yet), that run's std over its
+evaluation rollouts, marked so.  Cells run with fewer runs or a smaller budget than the paper are
+flagged; cells not run say so, and are never shown as zero.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from imitate.registry.paper import budget_bounds, paper_cells, paper_results, with_scaled
+from imitate.registry.tasks import TASKS
+from imitate.report import aggregate
+from imitate.report.accounting import cost_by_cpu, cost_table, in_flight_table, sweeps_table
+from imitate.report.bands import outside_band_table
+from imitate.report.curves import budget_curves, budget_table
+from imitate.report.figures import budget_figure_files, figures, save_figure
+from imitate.report.reference import authors_sections
+from imitate.report.study import ORDERING_ROOT, entropy_test, ordering_study
+from imitate.report.tables import (
+    Collected,
+    collect,
+    markdown_table,
+    stale_reasons,
+    table1,
+    table2,
+    table3,
+    table3_wide,
+    write_table,
+)
+from imitate.store.runs import (
+    atomic_write_bytes,
+    git_revision,
+)
+
+__all__ = [
+    "Collected",
+    "collect",
+    "cost_by_cpu",
+    "cost_table",
+    "paper_cells",
+    "paper_results",
+    "sweeps_table",
+    "table1",
+    "table2",
+    "table3",
+    "table3_wide",
+    "write_report",
+]
+
+
+def _aggregates(runs: pd.DataFrame, t1: pd.DataFrame, out: Path) -> tuple[str, list[Path]]:
+    """``aggregate.md/.csv`` and ``aggregate.png`` with rliable, or a line saying why not."""
+    if not aggregate.available():
+        return "Not computed: `pip install 'imitate[stats]'` installs rliable.", []
+    p = paper_results()
+    p = p[p.source == "Table 1"].set_index(["task", "algo"])["mean"]
+    bounds = {r.task: (float(r.random_mean), float(p[(r.task, "expert")]))
+              for r in t1.itertuples() if not np.isnan(r.random_mean)}  # fmt: skip
+    sc = aggregate.scores(runs, bounds, {n: t.dataset_sizes for n, t in TASKS.items()})
+    if not len(sc):
+        return "No run to aggregate yet.", []
+    table, better = aggregate.aggregate_table(sc), aggregate.improvement_table(sc)
+    atomic_write_bytes(out / "aggregate.csv", table.to_csv(index=False).encode())
+    atomic_write_bytes(out / "aggregate_improvement.csv", better.to_csv(index=False).encode())
+    md = (
+        f"95% intervals: rliable's stratified bootstrap, {aggregate.reps():,} resamples.\n\n"
+        + markdown_table(table.round(3))
+        + "\n\n"
+        + (markdown_table(better.round(3)) if len(better) else "No GAIL run to compare with yet.")
+    )
+    atomic_write_bytes(out / "aggregate.md", ("# Aggregates (rliable)\n\n" + md + "\n").encode())
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig = aggregate.aggregate_figure(sc, plt)
+    figs = save_figure(fig, out, "aggregate") if fig is not None else []
+    plt.close(fig)
+    return md, figs
+
+
+def _table_or_none(out: Path, name: str, df: pd.DataFrame, none: str) -> str:
+    """``write_table`` if ``df`` has rows, else ``none``, removing an earlier report's files.
+
+    An earlier report's table would still list what is no longer so (a run in flight, a cell
+    outside the band).
+    """
+    if len(df):
+        return write_table(out, name, df)
+    for ext in ("md", "csv", "tex"):
+        (out / f"{name}.{ext}").unlink(missing_ok=True)
+    return none
+
+
+def write_report(results: Path, out: Path | None = None, root: str = "runs") -> dict[str, Any]:
+    """Write every table (Markdown, CSV, LaTeX), every figure and ``README.md`` to ``out``."""
+    out = out or results / "report"
+    aggregate.reps()  # a bad $IMITATE_BOOTSTRAP_REPS stops here, before any file is written
+    out.mkdir(parents=True, exist_ok=True)
+    got = collect(results, root)
+    everything = got.runs
+    runs = everything[everything.stale == ""].reset_index(drop=True)
+    stale = everything[everything.stale != ""]
+    t1, t2 = table1(results), table2(runs)
+    t3 = with_scaled(table3(runs), t1)
+    md1 = write_table(out, "table1", t1.drop(columns=["random_mean", "expert_mean"]))
+    md2 = write_table(out, "table2", t2)
+    atomic_write_bytes(out / "table3.csv", t3.to_csv(index=False).encode())
+    md3 = write_table(out, "table3_layout", table3_wide(t3[t3.task != "reacher"]))
+    md3r = write_table(out, "table3_reacher", table3_wide(t3[t3.task == "reacher"]))
+    ent = entropy_test(runs)
+    md_far = _table_or_none(out, "outside_band", outside_band_table(t3), "None.")
+    md_ent = write_table(out, "reacher_entropy_test", ent) if len(ent) else ""
+    atomic_write_bytes(out / "runs.csv",
+                       everything.drop(columns=["path"]).to_csv(index=False).encode())  # fmt: skip
+    start = collect(results / ORDERING_ROOT).runs
+    ordering = ordering_study(results, runs, start[start.stale == ""], t3)
+    md_ordering = write_table(out, "ordering", ordering) if len(ordering) else ""
+    figs = figures(runs, t1, t3, results, out)
+    bounds = budget_bounds(t1)
+    curves = budget_curves(runs[runs.task.isin(list(bounds))])
+    budget = budget_table(curves, bounds)
+    md_budget = (
+        write_table(out, "budget", budget) if len(budget) else "No run has budget curves yet."
+    )
+    figs += budget_figure_files(curves, bounds, out)
+    md_aggregate, agg_figs = _aggregates(runs, t1, out)
+    figs += agg_figs
+    cost = cost_table(results, runs)
+    md_cost = write_table(out, "cost", cost)
+    by_cpu = cost_by_cpu(runs)
+    md_by_cpu = write_table(out, "cost_by_cpu", by_cpu) if len(by_cpu) else "No run measured."
+    md_in_flight = _table_or_none(out, "in_flight", in_flight_table(results, root),
+                                  "Nothing in flight.")  # fmt: skip
+    sweeps, sweep_s = sweeps_table(results, root)
+    md_sweeps = write_table(out, "sweeps", sweeps) if len(sweeps) else "No sweep recorded."
+    core_h = runs.wall_s.sum() / 3600
+    cells = int((t3.runs > 0).sum())
+    lines = [
+        "# imitate report: the paper's Tables 1-3 and Figure 1, ours beside theirs",
+        "",
+        f"Regenerate: `imitate report --results {results}` (git revision {git_revision()}).",
+        f"{len(runs)} runs in {cells} of {len(t3)} Table 3 cells, "
+        f"{runs.env_steps.sum():,.0f} env steps, {core_h:.2f} core-hours of training.",
+        "Cells marked 'not run' were not run; '[n/7 runs]' and '[smaller budget]' mark cells "
+        "with fewer runs or a smaller budget than the paper.",
+        f"{len(stale)} finished runs are stale and left out of every table and figure "
+        f"({stale_reasons(stale)}); `imitate run-all` reruns them.",
+        "",
+        "## Table 1: environments, random and expert performance",
+        "",
+        "As in the paper, the expert column is the return of the stored dataset's trajectories "
+        "(the stochastic expert); 'expert scaled' is (ours - our random) / (paper expert - "
+        "paper random), and 'expert training' is how long our expert trained.",
+        "",
+        md1,
+        "",
+        "## Table 2: budgets of FEM, GTAL and GAIL",
+        "",
+        md2,
+        "",
+        "## Table 3: learned policy performance (mean ± std across runs of per-run means; "
+        "a one-run cell: ± over its rollouts)",
+        "",
+        md3,
+        "",
+        "Reacher, GAIL at each causal-entropy weight λ:",
+        "",
+        md3r,
+        "",
+        *(
+            [
+                "The paper's test of the causal-entropy term (its section 6; SPEC.md section "
+                "4): a one-sided Wilcoxon rank-sum test over the runs' means of whether GAIL at "
+                "λ scores higher than at λ = 0 (p exact over every split of the runs; ties at "
+                "their mean rank). The paper reports λ = 1e-3 beating λ = 0 at 4 trajectories, "
+                "p < .05:",
+                "",
+                md_ent,
+                "",
+            ]
+            if md_ent
+            else []
+        ),
+        *authors_sections(results, t3, runs, out),
+        "## Cells outside the paper's band",
+        "",
+        "A cell is inside when |ours - paper| is at most its band: 2 of the paper's std or 5% "
+        "of the paper's expert - random (Table 1), whichever is wider. Each "
+        "cell outside it gets a diagnosis, never a tuned hyperparameter: `imitate diagnose "
+        f"--all --results {results}` writes every one's to `diagnoses.md` beside this file (its "
+        "learning curve, discriminator accuracies, entropy, the dataset's first-k returns and "
+        "the configuration against the registry); the project README's 'Where our numbers "
+        "differ from the paper's' gives the verdicts.",
+        "",
+        md_far,
+        "",
+        *(
+            [
+                "## Not in the paper: how much of the small-data cells the dataset order explains",
+                "",
+                "The paper's datasets store trajectories in the order they finished (a pool of W "
+                "rollouts, SPEC.md section 1.2), so its first k favour episodes that ended early. "
+                "'finish' cells are Table 3's (our datasets, sampled the same way); 'start' cells "
+                "train on `sample-data --order start` datasets (`results/ordering/`), where "
+                "trajectory i is the i-th episode started. 'first-k return' is the mean true "
+                "return of the k trajectories the algorithm sees.",
+                "",
+                md_ordering,
+                "",
+            ]
+            if md_ordering
+            else []
+        ),
+        "## Budget curves: the scaled score at 20%, 50% and 100% of the budget (MuJoCo)",
+        "",
+        "Every 25 iterations each TRPO run scores its deterministic policy on 10 episodes "
+        "(`progress.csv`); scaled is (return - our random) / (paper expert - paper random). "
+        "What a user with a fifth or half of the compute can expect:",
+        "",
+        md_budget,
+        "",
+        "## Aggregates over tasks, with 95% stratified-bootstrap intervals (rliable)",
+        "",
+        "Each run's score is (return - our random) / (paper expert - our random). Mean, "
+        "median, interquartile mean and optimality gap over runs x tasks, per block and "
+        "dataset-size level, and the probability that GAIL improves on each other algorithm "
+        "(`aggregate.md`, `aggregate.png`).",
+        "",
+        md_aggregate,
+        "",
+        "## In flight: runs and experts stopped with a checkpoint",
+        "",
+        "Not in any table yet. `imitate run-all` resumes them where they stopped (bit-identical "
+        "to an uninterrupted run); 'last score' is a run's last budget-curve evaluation (10 "
+        "deterministic episodes) or an expert's last training-batch return.",
+        "",
+        md_in_flight,
+        "",
+        "## Compute: measured time per run, and the paper blocks at that rate",
+        "",
+        "Training seconds on one core per run at the paper's budget (the machines of the runs, "
+        "which differ up to 3x: hence the range; see `results/benchmarks/`), the core-hours the "
+        "measured runs took, and the core-hours a whole `run-all --preset paper` block of that "
+        "task and algorithm takes at the mean rate.",
+        "",
+        md_cost,
+        "",
+        "The same paper-budget TRPO imitation runs by the CPU model that trained them "
+        "(`config.json`'s `trained_by`; `several`: resumed on another model; `unrecorded`: "
+        "before runs recorded it). Most sessions ran two runs side by side on two cores.",
+        "",
+        md_by_cpu,
+        "",
+        f"`run-all` invocations recorded in `{root}/sweeps/` (wall time, overlaps counted "
+        f"once: {sweep_s / 3600:.2f} h; `running` means still running, or ended without a "
+        "chance to say so, e.g. by SIGKILL, and then its span ends at its last update):",
+        "",
+        md_sweeps,
+        "",
+        "## Figures",
+        "",
+        *[f"![{p.stem}]({p.name})" for p in figs if p.suffix == ".png"],
+        "",
+    ]
+    if got.problems:
+        lines += ["## Skipped runs", "", *[f"- {p}" for p in got.problems], ""]
+    atomic_write_bytes(out / "README.md", "\n".join(lines).encode())
+    return {"runs": len(runs), "cells": cells, "problems": got.problems, "out": out}

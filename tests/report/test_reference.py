@@ -1,0 +1,61 @@
+"""The authors' raw results: they are Table 3, and our runs are tested against theirs."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from imitate.registry.paper import paper_cells
+from imitate.report.reference import (
+    authors_runs,
+    reference_cells,
+    reference_check,
+    versus_authors,
+)
+from imitate.report.study import entropy_test
+
+
+def test_the_authors_runs_are_the_appendixs_table3():
+    ref = authors_runs()
+    assert len(ref) == 336 + 105 + 12
+    assert ref.episodes.max() == 53 and ref.episodes.min() >= 50  # a few runs kept 51 or 52
+    check = reference_check(ref, paper_cells())
+    assert (
+        len(check) == 48 + 12 + 12 and check.equal.all()
+    )  # every printed cell, to the printed digits
+    cells = reference_cells(ref)
+    acrobot = cells[(cells.task == "acrobot") & (cells.trajectories == 1) & (cells.algo == "bc")]
+    assert acrobot["mean"].round(2).item() == -130.60 and acrobot["std"].round(2).item() == 36.10
+
+
+def test_the_papers_causal_entropy_test_reproduces_on_the_authors_runs():
+    ent = entropy_test(authors_runs()).set_index(["dataset size", "λ"])
+    assert float(ent.loc[(4, "0.001"), "p (λ beats λ=0)"]) < 0.05  # the paper's section 6
+
+
+def test_versus_authors_gives_each_cell_welch_and_mann_whitney():
+    ref = pd.DataFrame({"task": "cartpole", "trajectories": 1, "algo": "bc", "causal_entropy": 0.0,
+                        "mean_return": [10.0, 11.0, 12.0, 13.0]})  # fmt: skip
+    ours = ref.assign(mean_return=[20.0, 21.0, 22.0, 23.0])
+    paper = pd.DataFrame({"task": ["cartpole"], "trajectories": [1], "algo": ["bc"],
+                          "causal_entropy": [0.0], "band": [5.0]})  # fmt: skip
+    row = versus_authors(ours, ref, paper).iloc[0]
+    assert row["ours"] == 21.5 and row["authors"] == 11.5 and not row["in band"]
+    # all 4 of ours above all 4 of theirs: the exact two-sided U p is 2 / C(8, 4) = 1/35
+    assert row["p (Mann-Whitney)"] == pytest.approx(2 / 70)
+    # equal variances 5/3, difference 10: t = 10 / sqrt(2 * (5/3) / 4), 6 degrees of freedom
+    from scipy import stats
+
+    t = 10 / np.sqrt(2 * (5 / 3) / 4)
+    assert row["p (Welch)"] == pytest.approx(2 * stats.t.sf(t, 6))
+    assert row["verdict"] == "differ (p < .05)"
+    same = versus_authors(ref, ref.assign(mean_return=[200.0] * 4).iloc[:0], paper)
+    assert same.empty  # no runs of theirs: no row
+
+
+def test_identical_constant_cells_are_no_evidence_of_a_difference():
+    ref = pd.DataFrame({"task": "cartpole", "trajectories": 1, "algo": "fem", "causal_entropy": 0.0,
+                        "mean_return": [200.0] * 7})  # fmt: skip
+    paper = pd.DataFrame({"task": ["cartpole"], "trajectories": [1], "algo": ["fem"],
+                          "causal_entropy": [0.0], "band": [10.0]})  # fmt: skip
+    row = versus_authors(ref.iloc[:3], ref, paper).iloc[0]
+    assert row["p (Mann-Whitney)"] == 1.0 and np.isnan(row["p (Welch)"]) and row["in band"]
