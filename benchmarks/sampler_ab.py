@@ -6,14 +6,14 @@ Usage::
                                         [--steps 10000] [--repeats 3]
                                         [--out results/benchmarks/sampler_ab.md]
 
-A speed-up of the sampler must change no number (README, "Speed").  This checks both halves at
+A speed-up of the sampler must change no number (docs/speed.md).  This checks both halves at
 once: ``git archive REV imitate`` is unpacked into a temporary folder, and each repeat samples
 ``--steps`` pairs from 16 envs with the task's committed expert, once with REV's ``imitate``
 and once with the working tree's, each in a fresh process with one torch thread (the order
 alternates repeat by repeat, so that a change in the machine's load falls on both).  Every
 batch of REV is compared with the working tree's of the same seed by the sha256 of its fields.
 Prints median env steps per second; not a test.  REV must have ``imitate.rollout.Sampler`` and
-``imitate.harness.load_policy`` (every revision since session 9).
+``imitate.harness.load_policy``.
 """
 
 from __future__ import annotations

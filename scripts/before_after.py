@@ -2,7 +2,7 @@
 
 Reads ``results/report/table3.csv`` as committed at REV (``git show``) and as it is now, and
 writes ``results/report/before_after.md``: each cell's mean +/- std and run count before and
-after, the paper's value, and whether each lies in the paper's band (issue 13's closing table).
+after, the paper's value, and whether each lies in the paper's band.
 """
 
 from __future__ import annotations

@@ -10,12 +10,12 @@ a rollout runs its 1000 steps at a low return.
 A stale run (an older algorithm version or a resampled dataset, the rule Table 3 leaves it out
 by) is named and skipped.
 
-A run evaluated on another CPU (or on one its ``config.json`` does not name in full: runs before
-session 31 record the model name alone, and "AMD EPYC" covered two microarchitectures whose
-replays differ) cannot be replayed bit for bit here, since floating-point steps differ between
-CPUs.  Its row counts this machine's replay of the same policy and seeds, and says so in its
-``replay`` column beside ``eval.json``'s mean; a replay on the same named CPU (model name,
-family/model and ISA) must be exact.
+A run evaluated on another CPU (or on one its ``config.json`` does not name in full: runs whose
+``config.json`` has no ``cpu_id`` record the model name alone, and "AMD EPYC" covered two
+microarchitectures whose replays differ) cannot be replayed bit for bit here, since
+floating-point steps differ between CPUs.  Its row counts this machine's replay of the same
+policy and seeds, and says so in its ``replay`` column beside ``eval.json``'s mean; a replay
+on the same named CPU (model name, family/model and ISA) must be exact.
 """
 
 from __future__ import annotations

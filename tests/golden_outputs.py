@@ -1,4 +1,4 @@
-"""Golden outputs (issue 16): tiny runs whose files must stay byte-identical across refactors.
+"""Golden outputs: tiny runs whose files must stay byte-identical across refactors.
 
 ``python tests/golden_outputs.py --record`` writes ``tests/data/golden.json``: the sha256 of
 ``progress.csv`` and ``eval.json`` of every run below, and the machine they were made on.
@@ -8,7 +8,7 @@ re-records, saying why (which drops every other machine's record: they are stale
 ``--verify`` reruns them on this machine and, where every digest matches a record, adds the
 machine to it (exit 1 and the differing names otherwise).
 
-Another CPU can give other bytes from the same code (an AMD EPYC does, session 18), so the file
+Another CPU can give other bytes from the same code (an AMD EPYC does), so the file
 holds one record per set of bytes.  ``--add`` records this machine's own set beside the others,
 at the current revision, where none matches; run it only at a revision whose golden test passes
 on a listed machine, so that the new set is the same code's output.
@@ -36,7 +36,7 @@ def machine() -> dict[str, str]:
     from imitate.store.runs import package_versions
 
     v = package_versions()
-    # MuJoCo 4.1.0 changes the locomotion tasks' bytes against 4.0.1 (session 10), so the
+    # MuJoCo 4.1.0 changes the locomotion tasks' bytes against 4.0.1, so the
     # simulator and its wrapper are part of the machine
     out = {"cpu": v.get("cpu", "unknown"), "machine": platform.machine()}
     out |= {k: v[k] for k in ("python", "torch", "numpy", "mujoco", "gymnasium")}

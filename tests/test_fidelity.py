@@ -1,4 +1,4 @@
-"""Issue 13: the four places where we differed from the code that made the paper's numbers."""
+"""the four places where we differed from the code that made the paper's numbers."""
 
 import csv
 import json

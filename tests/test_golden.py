@@ -1,4 +1,4 @@
-"""Refactors change no number: tiny runs of every algorithm, byte for byte (issue 16)."""
+"""Refactors change no number: tiny runs of every algorithm, byte for byte."""
 
 import json
 

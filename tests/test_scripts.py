@@ -102,7 +102,7 @@ def test_the_evaluating_cpu_is_the_last_trained_by_entrys_or_none_for_older_runs
 
 
 def test_a_run_named_by_its_model_alone_is_labelled_not_an_error_on_a_named_microarchitecture():
-    # session 31: a run evaluated on an "AMD EPYC" of family 25/1 replays otherwise on one of
+    # a run evaluated on an "AMD EPYC" of family 25/1 replays otherwise on one of
     # 25/17; before cpu_id both read "AMD EPYC", and the script stopped on the first such run
     old = flips.evaluated_on({"trained_by": [{"versions": {"cpu": "AMD EPYC"}}]})
     now = "AMD EPYC (25/17 avx512f)"

@@ -1,4 +1,4 @@
-"""Issue 14: budget curves, and nothing lost across a session stop (``run-all --until``)."""
+"""Budget curves, and nothing lost across a stop (``run-all --until``)."""
 
 import csv
 import json
@@ -199,7 +199,7 @@ def test_until_in_the_past_is_refused_in_one_line(cartpole_results):
 
 
 def test_until_is_announced_with_its_day():
-    # An HH:MM already past means tomorrow (session 8 started a sweep that way by mistake), so
+    # An HH:MM already past means tomorrow (a sweep was once started that way by mistake), so
     # run-all's first line names the day and the time left.
     now = datetime(2026, 12, 15, 13, 30).timestamp()
     later = datetime(2026, 12, 15, 16, 0).timestamp()
@@ -216,7 +216,7 @@ def test_until_is_announced_with_its_day():
 
 
 def test_no_finished_run_keeps_its_checkpoint_in_git():
-    # issue 14: a run's checkpoint leaves git once its eval.json exists (in-flight ones stay)
+    # a run's checkpoint leaves git once its eval.json exists (in-flight ones stay)
     import subprocess
     from pathlib import Path
 

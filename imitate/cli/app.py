@@ -261,7 +261,7 @@ def import_data_cmd(
                f"{results / 'data' / task}")  # fmt: skip
 
 
-# Registered here, after the stage commands, in the order of the README
+# Registered here, after the stage commands, in the order of the README's Commands block
 app.command("run")(run_cmd)
 app.command("run-all")(run_all_cmd)
 app.command("in-flight")(in_flight_cmd)

@@ -312,13 +312,26 @@ def report_cmd(
     runs: Annotated[str, typer.Option(help="Runs folder under --results (runs, runs-quick).")] = (
         "runs"
     ),
+    readme: Annotated[
+        Path | None,
+        typer.Option(help="Also write the verdict table into this README, between its markers."),
+    ] = None,
 ) -> None:
     """Write Tables 1-3 (Markdown, CSV, LaTeX), Figure 1 and learning curves beside the paper's."""
+    from imitate.report.verdict import write_readme_block
     from imitate.report.writer import write_report
 
     if not results.is_dir():
-        raise ImitateError(f"results directory {results} does not exist")
+        raise ImitateError(
+            f"results directory {results} does not exist: run `imitate run-all` first"
+        )
+    if readme is not None and not readme.is_file():
+        raise ImitateError(f"--readme {readme}: no such file")
     info = write_report(results, out, runs)
+    if readme is not None:
+        page = f"{info['out']}/README.md"
+        link = f"Full tables, figures and diagnoses: [{page}]({page})."
+        write_readme_block(readme, f"{info['verdict']}\n\n{link}")
     for p in info["problems"]:
         typer.echo(p, err=True)
     typer.echo(f"report of {info['runs']} runs ({info['cells']} Table 3 cells) -> {info['out']}")

@@ -45,7 +45,7 @@ def split(n: int, train_frac: float, rng: np.random.Generator) -> tuple[np.ndarr
     """Random train / validation indices; both non-empty when n >= 2."""
     perm = rng.permutation(n)
     # Ho's ``num_train = int(train_frac * num_examples)``, a floor (policyopt/imitation.py,
-    # BehavioralCloningOptimizer); before issue 13 we rounded.
+    # BehavioralCloningOptimizer); before the fidelity fixes we rounded.
     n_train = min(max(1, int(train_frac * n)), n - 1) if n >= 2 else n
     return perm[:n_train], perm[n_train:]
 

@@ -241,7 +241,7 @@ class LinearCost:
         self.widx = int(rng.integers(self.dim))
         # Ho's LinearReward starts ``reward_bound = 0.`` (policyopt/imitation.py), so the first
         # batch's rewards are shifted only if they cross zero; a one-signed feature keeps its
-        # signal (issue 13; before it, we started at the first batch's extreme).
+        # signal (before the fidelity fixes we started at the first batch's extreme).
         self.bound: float = 0.0
 
     def raw_reward(self, obs: np.ndarray, acts: np.ndarray) -> np.ndarray:

@@ -50,7 +50,7 @@ class AlgorithmSpec:
         return _import(self.factory)
 
 
-# Version 2 (issue 13): BC's split is Ho's floor; FEM/GTAL's bound starts at 0; the TRPO value
+# Version 2: BC's split is Ho's floor; FEM/GTAL's bound starts at 0; the TRPO value
 # net's obs-norm starts from the expert observations.  Version 1: before (none recorded).
 BUILTIN: dict[str, AlgorithmSpec] = {s.name: s for s in (
     AlgorithmSpec("bc", "BC", "tab:blue", "direct", "imitate.learn.bc:train_bc", 2, True),
@@ -103,6 +103,11 @@ def resolve(ref: str) -> AlgorithmSpec:
     if not isinstance(name, str) or not name.isidentifier() or name in BUILTIN:
         raise UnknownAlgorithm(f"{target} needs a class attribute `name`, an identifier other "
                                f"than {', '.join(BUILTIN)} (its results directory)")  # fmt: skip
+    installed = _entry_points().get(name) if ":" in ref else None
+    if installed is not None and installed != target:
+        raise UnknownAlgorithm(f"{target} is named {name!r}, like the installed plug-in "
+                               f"{installed}: their runs would share one results directory; "
+                               "give it another `name`")  # fmt: skip
     color = getattr(cls, "color", _PLUGIN_COLORS[sum(map(ord, name)) % len(_PLUGIN_COLORS)])
     return AlgorithmSpec(name, getattr(cls, "display", name), color, "trpo", target,
                          int(getattr(cls, "version", 1)), False, ref)  # fmt: skip

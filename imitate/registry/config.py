@@ -76,7 +76,7 @@ class TRPOConfig:
 
 BACKENDS = ("gymnasium", "envpool")
 SAMPLER_KEYS = ("backend", "num_envs")
-"""``SamplerConfig``'s fields, which configs before issue 16 kept inside ``trpo``."""
+"""``SamplerConfig``'s fields, which configs of older revisions kept inside ``trpo``."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -113,7 +113,7 @@ def default_num_envs(backend: str, mujoco: bool) -> int:
 def split_sampler(trpo: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
     """A stored ``trpo`` dict without the sampler fields older revisions kept in it, and those.
 
-    Configs and checkpoints written before issue 16 hold ``backend`` and ``num_envs`` inside
+    Configs and checkpoints written of older revisions hold ``backend`` and ``num_envs`` inside
     ``trpo``; newer ones record them apart, as ``sampler``.
     """
     rest = {k: v for k, v in trpo.items() if k not in SAMPLER_KEYS}
@@ -135,7 +135,7 @@ class GAILConfig:
 def with_algo_defaults(config: dict[str, Any]) -> dict[str, Any]:
     """A stored run config with the algorithm's config filled in where it predates recording it.
 
-    GAIL runs record ``gail`` (``GAILConfig``) since issue 16; older ones ran the defaults.
+    GAIL runs record ``gail`` (``GAILConfig``) in newer revisions; older ones ran the defaults.
     """
     if config.get("algo") == "gail":
         return {**config, "gail": {**json.loads(json.dumps(to_dict(GAILConfig()))),

@@ -64,7 +64,7 @@ def budget_bounds(t1: pd.DataFrame) -> dict[str, tuple[float, float, float]]:
 def with_scaled(t3: pd.DataFrame, t1: pd.DataFrame) -> pd.DataFrame:
     """``t3`` with ``scaled`` and ``paper_scaled``: each mean on the paper's Table 1 scale.
 
-    ``scaled`` is issue 14's decision-rule score, (ours - our random) / (paper expert - paper
+    ``scaled`` is the band rule's score, (ours - our random) / (paper expert - paper
     random), the budget curves' scale; ``paper_scaled`` is the paper's cell, (paper - paper
     random) / the same span.  A task whose random policy we have not scored is scaled from the
     paper's random.

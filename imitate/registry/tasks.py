@@ -254,9 +254,9 @@ TASKS: dict[str, Task] = {
                 _V5,
                 _LOCO_EXPERT,
                 "expert trained 1001 iterations: at 501 its curve was still climbing and its "
-                "dataset scored 0.824 of the paper's expert (issue 8)",
+                "dataset scored 0.824 of the paper's expert",
             ),
-            # Raised from 501 because the learning curve was still climbing (issue 8).
+            # Raised from 501 because the learning curve was still climbing.
             **{**_LOCO, "expert_iters": 1001},
         ),
         Task(
@@ -286,8 +286,8 @@ TASKS: dict[str, Task] = {
                 "paper_iters": 1500,
                 "seeds": 1,
                 # The paper's snapshot is iter 1940 (its training args are UNCONFIRMED); 1941
-                # iterations would take about 14.5 core-hours here. 401 (20M steps, issue 8)
-                # left the curve climbing (5,085 at iteration 320, 5,433 at 380), so issue 15
+                # iterations would take about 14.5 core-hours here. 401 (20M steps)
+                # left the curve climbing (5,085 at iteration 320, 5,433 at 380), so the registry
                 # raised it to 801 (40M), and to 1201 if it still gained 3% per 100 iterations:
                 # at 801 it gained 5.0% (batch return 6,634 -> 6,965, tables.expert_gain).
                 "expert_iters": 1201,

@@ -30,7 +30,7 @@ def cost_table(results: Path, runs: pd.DataFrame) -> pd.DataFrame:
         mean = float(secs.mean()) if n else float("nan")
         rate = float(steps.sum() / secs.sum()) if n and secs.sum() > 0 else float("nan")
         na = "not measured"
-        # runs of one block differ up to 3x across the machines sessions got (session 10), so
+        # runs of one block differ up to 3x across the machines that ran them, so
         # the range shows how far the mean can be trusted for a projection
         rows.append({"task": task, "run": what, "runs_measured": n, "grid_runs": n_grid,
                      "mean_s_per_run": round(mean, 1) if n else na,
@@ -62,8 +62,8 @@ def cost_table(results: Path, runs: pd.DataFrame) -> pd.DataFrame:
 def cost_by_cpu(runs: pd.DataFrame) -> pd.DataFrame:
     """Measured seconds per paper-budget TRPO imitation run, per task, algorithm and CPU model.
 
-    ``cost_table``'s range mixes machines (one CPU model ran about twice as fast as another,
-    session 28), so this splits each block's runs by the CPU that trained them
+    ``cost_table``'s range mixes machines (one CPU model ran about twice as fast as another),
+    so this splits each block's runs by the CPU that trained them
     (``lineage.cpu_of``: a run resumed on another model counts as ``several``).
     """
     rows: list[dict[str, Any]] = []

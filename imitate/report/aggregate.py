@@ -1,4 +1,4 @@
-"""Reliable aggregates over tasks with ``rliable`` (issue 17; Agarwal et al., NeurIPS 2021).
+"""Reliable aggregates over tasks with ``rliable`` (Agarwal et al., NeurIPS 2021).
 
 A run's score is its mean return scaled by Table 1: (return - our random) / (paper expert - our
 random), so 0 is the random policy and 1 the paper's expert.  Per block (classic control;
@@ -23,7 +23,7 @@ BLOCKS = {"classic control": ("cartpole", "acrobot", "mountaincar"),
           "MuJoCo": ("reacher", "halfcheetah", "hopper", "walker", "ant", "humanoid")}  # fmt: skip
 LEVELS = ("smallest", "2nd", "3rd", "largest")
 METRICS = ("mean", "median", "IQM", "optimality gap")
-# arch 7.2 warns that rliable passes ``random_state``; the pinned pair works (README)
+# arch 7.2 warns that rliable passes ``random_state``; the pinned pair works (docs/scale.md)
 warnings.filterwarnings("ignore", message="random_state is deprecated", category=FutureWarning)
 REPS = 2000
 """Bootstrap resamples (rliable's examples use 2,000 for probability of improvement)."""

@@ -1,4 +1,4 @@
-"""The Table 3 cells outside the paper's band: the cells owed a diagnosis (issue 14).
+"""The Table 3 cells outside the paper's band: the cells owed a diagnosis.
 
 The band is ``paper.paper_cells``'s: the paper's mean +/- the wider of 2 of its std and 5% of its
 expert - random range.  ``imitate report`` lists these cells and ``imitate diagnose --all``
@@ -17,7 +17,7 @@ def outside_band(t3: pd.DataFrame) -> pd.DataFrame:
     """Table 3's cells with runs whose mean is outside the paper's band, in Table 3's order.
 
     ``t3`` is ``with_scaled(table3(runs), table1(results))``.  Each such cell is owed a diagnosis
-    (issue 14's decision rule): ``imitate diagnose --all`` writes them, ``imitate report`` lists
+    (the band rule): ``imitate diagnose --all`` writes them, ``imitate report`` lists
     the cells.  A cell the paper has no number for (a plug-in's) is never outside.
     """
     sel = t3[(t3.runs > 0) & t3.within_band.eq(False)]

@@ -1,4 +1,4 @@
-"""Budget curves (issue 14): what a user with less compute can expect, from ``progress.csv``.
+"""Budget curves: what a user with less compute can expect, from ``progress.csv``.
 
 Every 25 iterations a TRPO imitation run scores its deterministic policy on 10 episodes
 (``expert.budget_eval``).  Here those rows become a long table, a summary of the scaled score

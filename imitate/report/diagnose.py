@@ -1,7 +1,7 @@
 """``imitate diagnose``: what one Table 3 cell's runs did, for a cell outside the paper's band.
 
 A cell outside the band gets a diagnosis, never a tuned hyperparameter (issues 13 and 14).  The
-items issue 14's decision rule names: the cell beside the paper's (band, scaled), the true returns
+items the band rule names: the cell beside the paper's (band, scaled), the true returns
 of the first k dataset trajectories the algorithm saw, and per run its evaluation rollouts (how
 many end early), budget curve, training-batch return and its gain over the last 100 iterations,
 policy entropy, discriminator accuracies (GAIL) and how its configuration differs from the one

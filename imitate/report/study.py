@@ -1,11 +1,11 @@
 """Studies beyond the paper, built from the same run files as the report (no torch).
 
-The ordering study (issue 13): the paper's datasets store trajectories in the order they
+The ordering study: the paper's datasets store trajectories in the order they
 finished, so its first k favour episodes that ended early (SPEC.md section 1.2).  Acrobot and
 MountainCar, BC and GAIL at k = 1 and 4, on our default (finishing-order) datasets and on
 ``sample-data --order start`` datasets under ``results/ordering/``, side by side.
 
-The causal-entropy test (issue 15): the paper's own test of its Reacher study (SPEC.md
+The causal-entropy test: the paper's own test of its Reacher study (SPEC.md
 section 4, paper section 6), a one-sided Wilcoxon rank-sum test of whether GAIL at a
 causal-entropy weight λ > 0 scores higher than at λ = 0, per dataset size, over the runs' means.
 """

@@ -122,7 +122,7 @@ def table1(results: Path) -> pd.DataFrame:
             row[f"{who} (ours)"] = pm(mine["mean"], mine["std"]) if mine else "not run"
             row[f"{who} (paper)"] = pm(p["mean"], p["std"])
             row[f"{who}_mean"] = mine["mean"] if mine else np.nan
-        # Issue 8's check: (our expert - our random) / (paper expert - paper random).
+        # (our expert - our random) / (paper expert - paper random).
         span = paper.loc[(name, "expert")]["mean"] - paper.loc[(name, "random")]["mean"]
         scaled = (row["expert_mean"] - row["random_mean"]) / span
         row["expert scaled (ours vs paper)"] = "not run" if np.isnan(scaled) else f"{scaled:.3f}"
@@ -151,8 +151,8 @@ def expert_gain(progress: Path, span: int = 100, window: int = 20) -> float | No
     """Relative rise of an expert's training-batch return over its last ``span`` iterations.
 
     The mean ``return_mean`` of the last ``window`` iterations against that of the ``window``
-    iterations ``span`` earlier, over the latter's magnitude (issue 15: train on while this
-    exceeds 3% per 100 iterations).  None: no progress, or fewer than ``span + window`` rows.
+    iterations ``span`` earlier, over the latter's magnitude (the expert-training rule: train on
+    while this exceeds 3% per 100 iterations).  None: no progress, or too few rows.
     """
     try:
         r = pd.read_csv(progress)["return_mean"].to_numpy(dtype=float)

@@ -36,6 +36,7 @@ from imitate.report.tables import (
     table3_wide,
     write_table,
 )
+from imitate.report.verdict import verdict_summary, verdict_table
 from imitate.store.runs import (
     atomic_write_bytes,
     git_revision,
@@ -120,6 +121,8 @@ def write_report(results: Path, out: Path | None = None, root: str = "runs") -> 
     md3r = write_table(out, "table3_reacher", table3_wide(t3[t3.task == "reacher"]))
     ent = entropy_test(runs)
     md_far = _table_or_none(out, "outside_band", outside_band_table(t3), "None.")
+    verdict = verdict_summary(t3) + "\n\n" + markdown_table(verdict_table(t3))
+    atomic_write_bytes(out / "verdict.md", (verdict + "\n").encode())
     md_ent = write_table(out, "reacher_entropy_test", ent) if len(ent) else ""
     atomic_write_bytes(out / "runs.csv",
                        everything.drop(columns=["path"]).to_csv(index=False).encode())  # fmt: skip
@@ -156,6 +159,12 @@ def write_report(results: Path, out: Path | None = None, root: str = "runs") -> 
         "with fewer runs or a smaller budget than the paper.",
         f"{len(stale)} finished runs are stale and left out of every table and figure "
         f"({stale_reasons(stale)}); `imitate run-all` reruns them.",
+        "",
+        "## The verdict: the paper's headline, GAIL against BC at the end sizes",
+        "",
+        "Scaled: 0 is the paper's random policy, 1 its expert (Table 1). [n]: runs.",
+        "",
+        verdict,
         "",
         "## Table 1: environments, random and expert performance",
         "",
@@ -200,8 +209,8 @@ def write_report(results: Path, out: Path | None = None, root: str = "runs") -> 
         "cell outside it gets a diagnosis, never a tuned hyperparameter: `imitate diagnose "
         f"--all --results {results}` writes every one's to `diagnoses.md` beside this file (its "
         "learning curve, discriminator accuracies, entropy, the dataset's first-k returns and "
-        "the configuration against the registry); the project README's 'Where our numbers "
-        "differ from the paper's' gives the verdicts.",
+        "the configuration against the registry); the project's docs/differences.md gives "
+        "the verdicts.",
         "",
         md_far,
         "",
@@ -276,4 +285,10 @@ def write_report(results: Path, out: Path | None = None, root: str = "runs") -> 
     if got.problems:
         lines += ["## Skipped runs", "", *[f"- {p}" for p in got.problems], ""]
     atomic_write_bytes(out / "README.md", "\n".join(lines).encode())
-    return {"runs": len(runs), "cells": cells, "problems": got.problems, "out": out}
+    return {
+        "runs": len(runs),
+        "cells": cells,
+        "problems": got.problems,
+        "out": out,
+        "verdict": verdict,
+    }

@@ -157,15 +157,63 @@ def _ant(env: gymnasium.Env) -> StepFn:
     return step
 
 
+def _humanoid(env: gymnasium.Env) -> StepFn:
+    """``Humanoid-v5``'s step (``humanoid_v5.HumanoidEnv.step``).
+
+    Its physics is the heaviest, so the Python saved (the info dict, ``np.linalg.norm``, the
+    tendon copies, the healthy check made twice) is a smaller share than on the other tasks.
+    """
+    model, data, simulate, dt = env.model, env.data, _simulate(env), env.dt
+    qpos, qvel, ctrl, xipos = data.qpos, data.qvel, data.ctrl, data.xipos
+    cinert, cvel, qfrc, cfrc_ext = data.cinert, data.cvel, data.qfrc_actuator, data.cfrc_ext
+    mass = model.body_mass
+    total = mass.sum()  # humanoid_v5.mass_center's denominator, the same float every step
+    w_fwd, w_ctrl, w_alive = env._forward_reward_weight, env._ctrl_cost_weight, env._healthy_reward
+    w_contact = env._contact_cost_weight
+    lo_cost, hi_cost = env._contact_cost_range
+    lo_z, hi_z = env._healthy_z_range
+    skip, stop = (
+        2 * int(env._exclude_current_positions_from_observation),
+        env._terminate_when_unhealthy,
+    )
+    parts = [(env._include_cinert_in_observation, cinert), (env._include_cvel_in_observation, cvel),
+             (env._include_cfrc_ext_in_observation, cfrc_ext)]  # fmt: skip
+    with_cinert, with_cvel, with_cfrc = (flag is True for flag, _ in parts)
+    with_qfrc = env._include_qfrc_actuator_in_observation is True
+    einsum = np.einsum
+
+    def step(action: np.ndarray) -> tuple[np.ndarray, float, bool]:
+        # mass_center: einsum("b,bj->j", mass, xipos) / mass.sum(), its x; as Gymnasium's
+        x_before = (einsum("b,bj->j", mass, xipos) / total)[0]
+        simulate(action)
+        x_velocity = ((einsum("b,bj->j", mass, xipos) / total)[0] - x_before) / dt
+        obs = np.concatenate((
+            qpos[skip:], qvel,
+            cinert[1:].ravel() if with_cinert else np.array([]),
+            cvel[1:].ravel() if with_cvel else np.array([]),
+            qfrc[6:] if with_qfrc else np.array([]),
+            cfrc_ext[1:].ravel() if with_cfrc else np.array([]),
+        ))  # fmt: skip
+        healthy = lo_z < qpos[2] < hi_z
+        rewards = w_fwd * x_velocity + healthy * w_alive
+        contact = _clip(w_contact * _sum(np.square(cfrc_ext)), lo_cost, hi_cost)
+        costs = w_ctrl * _sum(np.square(ctrl)) + contact
+        return obs, rewards - costs, (not healthy) and stop
+
+    return step
+
+
 def _builders() -> dict[type, Callable[[gymnasium.Env], StepFn]]:
     from gymnasium.envs.mujoco.ant_v5 import AntEnv
     from gymnasium.envs.mujoco.half_cheetah_v5 import HalfCheetahEnv
     from gymnasium.envs.mujoco.hopper_v5 import HopperEnv
+    from gymnasium.envs.mujoco.humanoid_v5 import HumanoidEnv
     from gymnasium.envs.mujoco.reacher_v5 import ReacherEnv
     from gymnasium.envs.mujoco.walker2d_v5 import Walker2dEnv
 
     return {HopperEnv: _hopper_or_walker, Walker2dEnv: _hopper_or_walker,
-            HalfCheetahEnv: _half_cheetah, ReacherEnv: _reacher, AntEnv: _ant}  # fmt: skip
+            HalfCheetahEnv: _half_cheetah, ReacherEnv: _reacher, AntEnv: _ant,
+            HumanoidEnv: _humanoid}  # fmt: skip
 
 
 def fast_step(env: gymnasium.Env) -> StepFn | None:

@@ -1,4 +1,4 @@
-"""The run lifecycle shared by experts and TRPO imitation runs (issue 16).
+"""The run lifecycle shared by experts and TRPO imitation runs.
 
 lock -> done? -> config -> progress -> checkpoint -> policy -> wall -> eval: ``run_trpo`` does it
 for any TRPO run (experts, FEM, GTAL, GAIL, plug-ins), with the policy file format
@@ -104,7 +104,7 @@ def evaluation(returns: np.ndarray, lengths: np.ndarray, **extra: Any) -> dict[s
 
 RUN_FILES = ("eval.json", "checkpoint.pt", "policy.pt", "progress.csv", "timing.csv", "wall.json")
 BUDGET_EVAL_EVERY = 25
-"""Iterations between the budget-curve evaluations of a TRPO imitation run (issue 14)."""
+"""Iterations between the budget-curve evaluations of a TRPO imitation run."""
 BUDGET_EVAL_EPISODES = 10
 """Deterministic episodes per budget-curve evaluation."""
 BUDGET_KEYS = ("budget_eval_mean", "budget_eval_std")
@@ -310,7 +310,7 @@ def _resume(
 ) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
     """Restore ``st`` from a checkpoint made with the same config (a larger budget is allowed).
 
-    Checkpoints written before issue 16 keep the sampler's settings inside ``trpo``.
+    Checkpoints written of older revisions keep the sampler's settings inside ``trpo``.
     """
     blob = _load_torch(path)
     try:

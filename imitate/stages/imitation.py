@@ -151,7 +151,7 @@ def run(
                            f"{e}") from None  # fmt: skip
     value = ValueNet(task.obs_dim, cfg.hidden)
     # Ho's imitate_mj.py seeds the value function's obs-norm with the expert observations too
-    # (``vf.update_obsnorm``, --obsnorm_mode expertdata; issue 13).
+    # (``vf.update_obsnorm``, --obsnorm_mode expertdata).
     value.obsnorm.update(demos.obs)
     state = TrainState(policy, value, cost)
     config["trpo"] = to_dict(cfg)

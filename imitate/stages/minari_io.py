@@ -1,4 +1,4 @@
-"""Minari datasets out and in (issue 17): the Farama standard for sharing offline RL data.
+"""Minari datasets out and in: the Farama standard for sharing offline RL data.
 
 ``export_minari`` writes a task's expert dataset as a local Minari dataset (full episodes: every
 observation including each episode's final one, actions, rewards, terminations, truncations,

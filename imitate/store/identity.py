@@ -71,12 +71,12 @@ def comparable(config: dict[str, Any]) -> dict[str, Any]:
         out["dataset"] = {k: v for k, v in out["dataset"].items() if k != "path"}
     out = with_algo_defaults(out)
     if "trpo" in out:
-        # Before issue 16 the sampler's settings were recorded inside ``trpo``.
+        # In older revisions the sampler's settings were recorded inside ``trpo``.
         legacy = {**to_dict(SamplerConfig()), **split_sampler(out["trpo"])[1]}
         out["sampler"] = out.get("sampler") or legacy
         out["trpo"] = with_trpo_defaults(out["trpo"])
     elif "bc" in out and "sampler" not in out:
-        # Before issue 16 BC recorded only its evaluation backend, which ran with that
+        # In older revisions BC recorded only its evaluation backend, which ran with that
         # backend's default number of envs.
         from imitate.registry.tasks import TASKS
 

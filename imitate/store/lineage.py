@@ -1,8 +1,8 @@
 """Lineage of a run: which git revisions and package versions trained it, from which iteration.
 
-A run stopped at a session's end resumes in the next, perhaps at another revision or on
+A run stopped at a machine's stop resumes on the next, perhaps at another revision or on
 another machine; ``config.json``'s ``trained_by`` keeps every such stretch, because either
-can change the numbers (README, "Stopping at a fixed time, and resuming").
+can change the numbers (docs/scale.md, "Stopping at a fixed time").
 """
 
 from __future__ import annotations
@@ -104,7 +104,7 @@ def cpu_label(versions: dict[str, Any]) -> str | None:
     """A ``versions`` record's CPU in one name (None where no CPU was recorded).
 
     The model name, with ``cpu_id`` (family/model and ISA) where recorded: ``AMD EPYC (25/17
-    avx512f)``.  "AMD EPYC" alone covered two microarchitectures whose bytes differ (session 31).
+    avx512f)``.  "AMD EPYC" alone covered two microarchitectures whose bytes differ.
     """
     name, ident = versions.get("cpu"), versions.get("cpu_id")
     return f"{name} ({ident})" if name and ident else name
@@ -117,7 +117,7 @@ def cpu_of(cfg: dict[str, Any]) -> str:
     did; ``unrecorded`` where none did (runs from before the CPU was recorded).  An entry
     without its own versions is a run's only one, written when ``versions`` sat beside it.
     The name carries ``cpu_id`` only where every stretch recorded it: a model name alone
-    (before session 31) may cover several microarchitectures.
+    (recorded before family/model were) may cover several microarchitectures.
     """
     history = cfg.get("trained_by") or [{}]
     top = (cfg.get("versions") or {}) if len(history) == 1 else {}

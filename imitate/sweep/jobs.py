@@ -59,7 +59,7 @@ class Preset:
 QUICK_SEEDS = 1
 """quick: one run of the smallest and largest dataset sizes at the paper's whole budget.
 
-Issue 17: at 1/5 of Table 2's iterations GAIL on CartPole has not settled (its committed paper
+at 1/5 of Table 2's iterations GAIL on CartPole has not settled (its committed paper
 runs sit between 50 and 160 at iteration 50 and reach 200 from about iteration 200), so a
 first run at that budget contradicted the paper; sizes and seeds are cut instead."""
 PRESET_TABLE = {p.name: p for p in (
@@ -156,7 +156,7 @@ def grid(
     (7 / 5 / 1), and for Reacher BC plus GAIL at lambda 0, 1e-3, 1e-2.  ``quick``: the paper's
     budget, one run of the smallest and largest dataset sizes.  ``smoke``: 2 iterations of 500
     pairs, 1 seed, the smallest and largest dataset sizes, for tests.  ``sizes`` keeps only those
-    dataset sizes (``run-all --sizes``; issue 14's item 2 asks for k=4 and 25 only); each must be
+    dataset sizes (``run-all --sizes``, e.g. k=4 and 25 only); each must be
     one of the preset's sizes for at least one of ``tasks``.
     """
     p = get_preset(preset)
@@ -175,6 +175,10 @@ def grid(
             spec = resolve(a)
         except UnknownAlgorithm as e:
             raise ImitateError(str(e)) from None
+        other = specs.get(spec.name)
+        if other is not None and other.factory != spec.factory:  # their runs would share a folder
+            raise ImitateError(f"{other.ref or other.name} and {a} are both named "
+                               f"{spec.name!r}; give one of them another `name`")  # fmt: skip
         specs[spec.name] = spec
     if seeds is not None and seeds <= 0:
         raise ImitateError(f"--seeds must be positive, got {seeds}")
@@ -200,7 +204,7 @@ def interleave(jobs: list[Job]) -> list[Job]:
 
     By seed, then dataset size (smallest, largest, then the rest ascending), then task and
     algorithm in grid order: HalfCheetah k=4, Hopper k=4, ..., then every task's k=25, ... (the
-    order issue 14 asks of the MuJoCo program).
+    order of the MuJoCo program: both ends of the grid first).
     """
     tasks = list(dict.fromkeys(j.task for j in jobs))
     algos = list(dict.fromkeys(j.algo for j in jobs))

@@ -1,4 +1,4 @@
-"""Issue 16: bring your own method; a plug-in runs on the paper's protocol and gets a column."""
+"""bring your own method; a plug-in runs on the paper's protocol and gets a column."""
 
 import json
 
@@ -121,3 +121,30 @@ def test_a_learner_that_asks_gets_the_policys_log_probs(cartpole_results, monkey
     imitation.run(TASKS["cartpole"], "spy_plugin:Spy", 1, 0, cartpole_results, iterations=2,
                   batch_size=300)  # fmt: skip
     assert len(seen) >= 2 and all(p is not None and (p <= 0).all() for p in seen)  # log probs
+
+
+def test_two_methods_with_one_name_are_refused(cartpole_results, monkeypatch, tmp_path):
+    monkeypatch.syspath_prepend(str(__import__("pathlib").Path(__file__).parents[2]))
+    (tmp_path / "twin.py").write_text(
+        "from examples.state_only import StateOnlyGAIL\n\n\n"
+        "class Twin(StateOnlyGAIL):\n    name = 'stateonly'\n"
+    )
+    monkeypatch.syspath_prepend(str(tmp_path))
+    result = runner.invoke(app, ["run-all", "--tasks", "cartpole", "--algos",
+                                 f"{PLUGIN},twin:Twin", "--preset", "smoke", "--dry-run",
+                                 "--results", str(cartpole_results)])  # fmt: skip
+    assert result.exit_code == 1 and "Traceback" not in result.output
+    assert "are both named 'stateonly'" in result.output
+    monkeypatch.setattr(algorithms, "_entry_points", lambda: {"stateonly": PLUGIN})
+    with pytest.raises(algorithms.UnknownAlgorithm, match="like the installed plug-in"):
+        algorithms.resolve("twin:Twin")
+
+
+def test_a_plugin_is_known_by_its_name_and_version_not_its_module(cartpole_results, monkeypatch,
+                                                                   tmp_path):  # fmt: skip
+    monkeypatch.syspath_prepend(str(__import__("pathlib").Path(__file__).parents[2]))
+    first = imitation.run(TASKS["cartpole"], PLUGIN, 1, 0, cartpole_results, 2, 500)
+    (tmp_path / "moved.py").write_text("from examples.state_only import StateOnlyGAIL\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    again = imitation.run(TASKS["cartpole"], "moved:StateOnlyGAIL", 1, 0, cartpole_results, 2, 500)
+    assert again.get("reused") and again["returns"] == first["returns"]

@@ -1,4 +1,4 @@
-"""Issue 17: rliable aggregates over tasks (mean, median, IQM, optimality gap, P(improvement))."""
+"""rliable aggregates over tasks (mean, median, IQM, optimality gap, P(improvement))."""
 
 import numpy as np
 import pandas as pd

@@ -160,7 +160,7 @@ def test_write_report_tables_figures_readme(tmp_path):
     header = (out / "table3.csv").read_text().splitlines()[0].split(",")
     assert {"task", "trajectories", "algo", "causal_entropy", "runs", "mean", "std",
             "paper_mean", "paper_std"} <= set(header)  # fmt: skip
-    # Table 3's scaled columns, on the paper's Table 1 span (issue 14's decision rule)
+    # Table 3's scaled columns, on the paper's Table 1 span (the band rule)
     t3 = pd.read_csv(out / "table3.csv")
     hopper = t3[(t3.task == "hopper") & (t3.algo == "gail")].set_index("trajectories")
     assert hopper.loc[4, "scaled"] == pytest.approx((3000.0 - 14.47) / (3571.38 - 14.47))
@@ -270,7 +270,7 @@ def test_the_cpu_of_a_run_is_its_one_model_several_after_a_change_or_unrecorded(
     # a run's only entry without versions: the config's own versions wrote it
     assert cpu_of({"versions": {"cpu": "B"}, "trained_by": [{"git_revision": "x"}]}) == "B"
     assert cpu_of({"versions": {"torch": "2"}}) == "unrecorded" == cpu_of({})
-    # with family/model and ISA where every stretch recorded them (from session 31)
+    # with family/model and ISA where every stretch recorded them (where it was recorded)
     z3, z4 = ({"versions": {"cpu": "E", "cpu_id": i}} for i in ("25/1 avx2", "25/17 avx512f"))
     assert cpu_of({"trained_by": [z4, z4]}) == "E (25/17 avx512f)"
     assert cpu_of({"trained_by": [z3, z4]}) == "several"
@@ -424,7 +424,7 @@ def test_ordering_study_sits_beside_the_default_cells(tmp_path):
 
 
 def test_expert_gain_over_the_last_100_iterations(tmp_path):
-    # Issue 15's rule: train an expert on while its batch return rises > 3% per 100 iterations.
+    # The rule: train an expert on while its batch return rises > 3% per 100 iterations.
     path = tmp_path / "progress.csv"
     path.write_text("iter,return_mean\n" + "".join(f"{i},{i}\n" for i in range(140)))
     # the last 20 iterations average 129.5, the 20 a hundred earlier 29.5

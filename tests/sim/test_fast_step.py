@@ -11,7 +11,7 @@ from imitate.sim.fast_step import fast_step
 from imitate.sim.rollout import Sampler
 
 pytestmark = pytest.mark.mujoco
-FAST = ("hopper", "walker", "halfcheetah", "reacher", "ant")
+FAST = ("hopper", "walker", "halfcheetah", "reacher", "ant", "humanoid")
 
 
 @pytest.mark.parametrize("name", FAST)
@@ -38,7 +38,7 @@ def test_every_step_matches_env_step_byte_for_byte(name):
             seed += 1
             ref.reset(seed=seed), env.reset(seed=seed)
     # the terminations themselves were compared too
-    assert falls >= (5 if task.name in ("hopper", "walker", "ant") else 0), falls
+    assert falls >= (5 if task.name in ("hopper", "walker", "ant", "humanoid") else 0), falls
 
 
 @pytest.mark.parametrize("name", FAST)
@@ -54,8 +54,8 @@ def test_sampler_batches_are_identical_with_and_without_it(name):
 
 
 def test_no_fast_step_off_the_verified_path(monkeypatch):
-    # tasks without one (classic control, Humanoid) step through env.step
-    for name in ("cartpole", "humanoid"):
+    # tasks without one (classic control) step through env.step
+    for name in ("cartpole", "acrobot"):
         assert fast_step(make_raw_env(get_task(name))) is None
     assert Sampler(get_task("cartpole"), num_envs=2).fast_steps == [None, None]
     # a Gymnasium release it was not checked against: env.step, whatever the env
@@ -70,7 +70,7 @@ def test_a_wrong_action_shape_is_refused_as_env_step_refuses_it():
         fast_step(env)(np.zeros(4))
 
 
-@pytest.mark.parametrize("name", ("hopper", "walker", "ant"))
+@pytest.mark.parametrize("name", ("hopper", "walker", "ant", "humanoid"))
 def test_the_healthy_checks_agree_with_env_step_at_their_edges(name):
     # random actions rarely reach Hopper's state bound or a non-finite state: set them
     task = get_task(name)
@@ -86,7 +86,7 @@ def test_the_healthy_checks_agree_with_env_step_at_their_edges(name):
             e.reset(seed=5)
             qpos, qvel = e.unwrapped.data.qpos.copy(), e.unwrapped.data.qvel.copy()
             if where == "z":
-                qpos[1 if name != "ant" else 2] = value
+                qpos[1 if name not in ("ant", "humanoid") else 2] = value
             else:
                 qvel[where] = value
             e.unwrapped.set_state(qpos, qvel)
@@ -99,5 +99,5 @@ def test_the_healthy_checks_agree_with_env_step_at_their_edges(name):
         terms[label] = bool(term)
     # each check is reached from both sides: Hopper's state bound (Walker has none), the z range
     ended = {"hopper": {"fast joint", "slow joint", "low z"}, "walker": {"low z", "high z"},
-             "ant": {"high z"}}[name]  # fmt: skip
+             "ant": {"high z"}, "humanoid": {"low z", "high z"}}[name]  # fmt: skip
     assert {label for label, term in terms.items() if term} == ended

@@ -73,8 +73,8 @@ def test_resuming_from_a_checkpoint_equals_an_uninterrupted_run(tmp_path, backen
         assert torch.equal(x, y)
 
 
-def test_a_checkpoint_from_before_issue_16_resumes(tmp_path):
-    # Checkpoints written before issue 16 (the committed Humanoid expert's among them) keep
+def test_a_checkpoint_from_of_older_revisions_resumes(tmp_path):
+    # Checkpoints written of older revisions (the committed Humanoid expert's among them) keep
     # `backend` and `num_envs` inside `trpo`; they resume as if written today, and one of
     # another number of envs is refused.
     task, kw = TASKS["cartpole"], {"seed": 1, "batch_size": 1000}
@@ -130,7 +130,7 @@ def test_finished_expert_is_skipped(tmp_path):
 
 def test_runs_of_older_revisions_still_count_as_done(tmp_path):
     # A finished run written before a config field existed (here: `backend`, when `num_envs`
-    # still lived in `trpo`, as before issue 16) is the same experiment when the field's
+    # still lived in `trpo`, as of older revisions) is the same experiment when the field's
     # default is what ran; so is one whose registry copy differs.
     train_expert(TASKS["cartpole"], tmp_path, seed=0, iterations=2)
     path = tmp_path / "experts/cartpole/config.json"
@@ -250,7 +250,7 @@ def test_a_version_the_earlier_stretch_did_not_record_is_not_a_change(capsys):
 def test_a_resume_on_another_microarchitecture_of_one_model_name_is_a_change(tmp_path, capsys):
     from imitate.store.lineage import trained_by, warn_if_versions_changed
 
-    # session 31: two "AMD EPYC" machines (family 25 models 1 and 17) gave other bytes
+    # two "AMD EPYC" machines (family 25 models 1 and 17) gave other bytes
     zen3 = {"cpu": "AMD EPYC", "cpu_id": "25/1 avx2", "mujoco": "4.0.1"}
     cfg = tmp_path / "config.json"
     cfg.write_text(json.dumps({"trained_by": [

@@ -35,7 +35,7 @@ def test_bc_from_ten_trajectories_beats_random(cartpole_results):
 
 
 # After 25 of the paper's 300 iterations GTAL has solved CartPole (200 is the cap); FEM, whose
-# bound starts at 0 as Ho's (issue 13), dips to about 180 between iterations 14 and 28 and then
+# bound starts at 0 as Ho's, dips to about 180 between iterations 14 and 28 and then
 # holds 200, so it gets 35; GAIL is still oscillating at 25 (its batch returns swing between
 # about 110 and 200 across seeds), so its bar is far above random (about 22) rather than the cap.
 @pytest.mark.parametrize(("algo", "bar", "iters"), [("gail", 150, 25), ("fem", 195, 35),

@@ -1,4 +1,4 @@
-"""Issue 17: Minari datasets out and in, and TensorBoard events, against the files we write."""
+"""Minari datasets out and in, and TensorBoard events, against the files we write."""
 
 import json
 import shutil

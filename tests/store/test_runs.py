@@ -1,4 +1,4 @@
-"""The run-file layer (``imitate.store.runs``) and config validation, tested directly (issue 16)."""
+"""The run-file layer (``imitate.store.runs``) and config validation, tested directly."""
 
 import json
 import os
@@ -60,8 +60,8 @@ def test_is_done_needs_eval_and_the_same_experiment(tmp_path):
     assert not identity.is_done(tmp_path, cfg)
 
 
-def test_sampler_settings_recorded_before_issue_16_are_the_same_experiment():
-    # Configs before issue 16 kept `backend` and `num_envs` inside `trpo` (TRPO runs) or a
+def test_sampler_settings_recorded_of_older_revisions_are_the_same_experiment():
+    # Configs of older revisions kept `backend` and `num_envs` inside `trpo` (TRPO runs) or a
     # top-level `backend` (BC, evaluated with that backend's default number of envs).
     trpo = {"iterations": 5}
     new = {"task": "acrobot", "algo": "gail", "trpo": trpo,

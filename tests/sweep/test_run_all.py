@@ -468,7 +468,7 @@ def test_sizes_keeps_only_those_dataset_sizes_in_grid_order():
     assert some == [j for j in full if j.trajectories in (4, 25)]  # the same jobs, same order
     assert {(j.task, j.trajectories) for j in some} == {
         (t, k) for t in ("halfcheetah", "hopper") for k in (4, 25)}  # fmt: skip
-    # issue 14's item 3: seeds 1-4 at the end sizes only
+    # seeds 1-4 at the end sizes only
     assert len(sweep.grid(["hopper"], ["gail"], "paper", sizes=[4, 25])) == 2 * 5
     with pytest.raises(ImitateError, match=r"--sizes 7: .*hopper: 4, 11, 18, 25"):
         sweep.grid(["hopper"], ["gail"], "paper", sizes=[4, 7])

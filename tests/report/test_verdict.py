@@ -1,0 +1,57 @@
+"""The verdict table: the paper's headline per task, generated, and the README's copy of it."""
+
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from imitate.report.verdict import END, START, verdict_summary, verdict_table, write_readme_block
+from imitate.store.runs import ImitateError
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def _t3():
+    rows = []
+    for k, algo, runs, mean, inside in [
+        (1, "bc", 7, 150.0, False),
+        (1, "gail", 7, 200.0, True),
+        (10, "bc", 0, float("nan"), False),
+        (10, "gail", 7, 199.0, True),
+        (4, "gail", 7, 200.0, True),
+    ]:
+        rows.append({"task": "cartpole", "trajectories": k, "algo": algo, "causal_entropy": 0.0,
+                     "runs": runs, "mean": mean, "std": 1.0, "paper_mean": 200.0,
+                     "paper_std": 0.0, "within_band": inside, "scaled": mean / 200,
+                     "paper_scaled": 1.0})  # fmt: skip
+    return pd.DataFrame(rows)
+
+
+def test_verdict_is_gail_and_bc_at_the_end_sizes():
+    v = verdict_table(_t3())
+    assert list(zip(v.k, v.algo, strict=True)) == [(1, "GAIL"), (1, "BC"), (10, "GAIL"), (10, "BC")]
+    first = v.iloc[1]
+    assert first["ours"] == "150.00 ± 1.00 [7]" and first["in band"] == "**no**"
+    assert first["scaled (ours / paper)"] == "0.75 / 1.00"
+    assert v.iloc[3]["ours"] == "not run" and v.iloc[3]["in band"] == "—"
+    assert verdict_summary(_t3()) == ("4 of the paper's 5 Table 3 cells have runs; 3 of them "
+                                      "(75%) lie in the paper's band.")  # fmt: skip
+
+
+def test_the_readme_block_is_replaced_between_its_markers(tmp_path):
+    readme = tmp_path / "README.md"
+    readme.write_text(f"# x\n\n{START}\nold\n{END}\n\nrest\n")
+    write_readme_block(readme, "new table")
+    assert readme.read_text() == f"# x\n\n{START}\nnew table\n{END}\n\nrest\n"
+    (tmp_path / "bare.md").write_text("no markers\n")
+    with pytest.raises(ImitateError, match="no verdict markers"):
+        write_readme_block(tmp_path / "bare.md", "x")
+
+
+def test_the_readmes_verdict_is_the_committed_reports():
+    text = (REPO / "README.md").read_text()
+    block = text.split(START, 1)[1].split(END, 1)[0].strip()
+    committed = REPO / "results/report/verdict.md"
+    if not committed.exists():
+        pytest.skip("no committed report")
+    assert block.startswith(committed.read_text().strip())
