@@ -39,8 +39,27 @@ PolicyOpt = Annotated[Path | None, typer.Option(help="Policy file (default: TASK
 app = typer.Typer(
     add_completion=False,
     no_args_is_help=True,
+    context_settings={"help_option_names": ["-h", "--help"]},
     help="Regenerate the experiments of GAIL (Ho & Ermon 2016): experts, data, BC/FEM/GTAL/GAIL.",
 )
+
+
+def _version(value: bool) -> None:
+    if value:
+        from imitate import __version__
+
+        typer.echo(f"imitate {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def main(
+    version: Annotated[
+        bool,
+        typer.Option("--version", callback=_version, is_eager=True, help="Print the version."),
+    ] = False,
+) -> None:
+    """Regenerate the experiments of GAIL (Ho & Ermon 2016): experts, data, BC/FEM/GTAL/GAIL."""
 
 
 @app.command("tasks")
@@ -89,6 +108,7 @@ def train_expert_cmd(
 ) -> None:
     """Train TASK's expert with the paper's TRPO on the true reward (resumes if interrupted)."""
     t = task_with_budget(task, iterations, batch_size)
+    task = t.name  # the registry's spelling (HalfCheetah -> halfcheetah)
     non_negative("--seed", seed)
     from imitate.stages.expert import train_expert
 
@@ -116,6 +136,7 @@ def evaluate_cmd(
 ) -> None:
     """Score a saved policy (or the uniform-random policy) on TASK by its true return."""
     t, results = task_and_results(task, seed, results, experts)
+    task = t.name
     positive("--episodes", episodes)
     if random and policy is not None:
         raise ImitateError("--random and --policy exclude each other")
@@ -153,6 +174,7 @@ def import_expert_cmd(
 ) -> None:
     """Import the authors' expert for TASK (their published snapshot) into results/authors/."""
     t = get_task(task)
+    task = t.name
     positive("--episodes", episodes)
     non_negative("--seed", seed)
     from imitate.stages.authors import import_expert
@@ -199,6 +221,7 @@ def sample_data_cmd(
 ) -> None:
     """Sample TASK's expert dataset (stochastic expert) and the Table 1 figures."""
     t, results = task_and_results(task, seed, results, experts)
+    task = t.name
     positive("--trajectories", trajectories)
     from imitate.stages.demos import data_dir, load_dataset, sample_data, subsample
 
@@ -234,6 +257,7 @@ def export_data_cmd(
 ) -> None:
     """Export TASK's expert dataset (full episodes, reference scores) as a Minari dataset."""
     t = get_task(task)
+    task = t.name
     if not minari:
         raise ImitateError("choose a format: --minari")
     from imitate.stages.minari_io import export_minari
@@ -253,6 +277,7 @@ def import_data_cmd(
 ) -> None:
     """Import a local Minari dataset of TASK's env as results/data/TASK (same contract)."""
     t = get_task(task)
+    task = t.name
     from imitate.stages.minari_io import import_minari
 
     meta = import_minari(t, results, minari, force)

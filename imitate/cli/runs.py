@@ -51,6 +51,7 @@ def run_cmd(
 ) -> None:
     """Run one imitation run of ALGO on TASK's expert dataset (resumes if interrupted)."""
     t = task_with_budget(task, iterations, batch_size)
+    task = t.name  # the registry's spelling (HalfCheetah -> halfcheetah)
     non_negative("--seed", seed)
     results = expert_results(results, experts)
     from imitate.stages.imitation import run, run_dir

@@ -61,6 +61,8 @@ BUILTIN: dict[str, AlgorithmSpec] = {s.name: s for s in (
     ),
 )}  # fmt: skip
 ENTRY_POINT_GROUP = "imitate.algorithms"
+PROTOCOL = ("reward(batch)", "update(batch, rng)", "state_dict()", "load_state_dict(state)")
+"""The methods a plug-in's class must have (``imitate.learn.trpo.CostLearner``)."""
 _PLUGIN_COLORS = ("tab:purple", "tab:brown", "tab:pink", "tab:olive", "tab:cyan", "tab:gray")
 
 
@@ -90,8 +92,8 @@ def _entry_points() -> dict[str, str]:
 
 def resolve(ref: str) -> AlgorithmSpec:
     """The spec of a built-in name, an entry-point name, or ``MODULE:CLASS``."""
-    if ref in BUILTIN:
-        return BUILTIN[ref]
+    if ref.lower() in BUILTIN:  # GAIL, as the report prints it
+        return BUILTIN[ref.lower()]
     # MODULE:CLASS names its target; only a bare name needs the (slow) entry-point scan
     target = ref if ":" in ref else _entry_points().get(ref)
     if target is None:
@@ -103,6 +105,21 @@ def resolve(ref: str) -> AlgorithmSpec:
     if not isinstance(name, str) or not name.isidentifier() or name in BUILTIN:
         raise UnknownAlgorithm(f"{target} needs a class attribute `name`, an identifier other "
                                f"than {', '.join(BUILTIN)} (its results directory)")  # fmt: skip
+    missing = [
+        f"  it has no {sig}"
+        for sig in PROTOCOL
+        if not callable(getattr(cls, sig[: sig.index("(")], None))
+    ]
+    if missing:
+        raise UnknownAlgorithm(
+            "\n".join(
+                [
+                    f"{target} does not implement the cost-learner "
+                    "protocol (imitate.learn.trpo.CostLearner):",
+                    *missing,
+                ]
+            )
+        )
     installed = _entry_points().get(name) if ":" in ref else None
     if installed is not None and installed != target:
         raise UnknownAlgorithm(f"{target} is named {name!r}, like the installed plug-in "

@@ -8,6 +8,7 @@ heavy, so the CLI, the report and the tests can read it instantly.
 
 from __future__ import annotations
 
+import difflib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import TypeVar
@@ -332,10 +333,14 @@ TASK_GROUPS: dict[str, tuple[str, ...]] = {
 
 def lookup(table: Mapping[str, V], name: str, what: str, error: type[Exception] = KeyError) -> V:
     """``table[name]``, or ``error`` saying ``unknown WHAT 'NAME'; choose one of: ...``."""
-    try:
+    if name in table:
         return table[name]
-    except KeyError:
-        raise error(f"unknown {what} {name!r}; choose one of: {', '.join(table)}") from None
+    folded = {key.lower(): key for key in table}
+    if name.lower() in folded:  # HalfCheetah, as the report prints it
+        return table[folded[name.lower()]]
+    close = difflib.get_close_matches(name.lower(), list(folded), n=1)
+    hint = f"did you mean {folded[close[0]]!r}? " if close else ""
+    raise error(f"unknown {what} {name!r}; {hint}choose one of: {', '.join(table)}")
 
 
 def get_task(name: str) -> Task:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+import traceback
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -149,6 +150,8 @@ def run(
     except TypeError as e:  # a plug-in whose constructor is not (task, demos, seed)
         raise ImitateError(f"cannot build {spec.ref or algo} as CLASS(task, demos, seed): "
                            f"{e}") from None  # fmt: skip
+    if not spec.in_paper:  # a plug-in: its every reward is checked before TRPO uses it
+        cost = CheckedCost(cost, spec.ref or algo)
     value = ValueNet(task.obs_dim, cfg.hidden)
     # Ho's imitate_mj.py seeds the value function's obs-norm with the expert observations too
     # (``vf.update_obsnorm``, --obsnorm_mode expertdata).
@@ -160,9 +163,47 @@ def run(
     config["budget_eval"] = {"every": BUDGET_EVAL_EVERY, "episodes": BUDGET_EVAL_EPISODES}
     title = f"{algo} {task.name} k={trajectories} seed={seed}"
     # Only in-flight checkpoints are committed; a finished run keeps policy.pt and eval.json.
-    return run_trpo(out, task, state, cfg, sampling, seed, config, title, force,
-                    budget_every=BUDGET_EVAL_EVERY, stop=stop, keep_checkpoint=False,
-                    tensorboard=board)  # fmt: skip
+    try:
+        record = run_trpo(out, task, state, cfg, sampling, seed, config, title, force,
+                          budget_every=BUDGET_EVAL_EVERY, stop=stop, keep_checkpoint=False,
+                          tensorboard=board)  # fmt: skip
+        (out / "failed.json").unlink(missing_ok=True)
+        return record
+    except BadReward as e:  # under `run` as under `run-all`: failed.json, no eval.json
+        write_json(out / "failed.json", {"error": str(e), "traceback": traceback.format_exc()})
+        raise ImitateError(str(e)) from None
+
+
+class BadReward(ImitateError):
+    """A plug-in's ``reward`` returned what TRPO cannot use."""
+
+
+class CheckedCost:
+    """A plug-in's cost learner, its ``reward`` checked every call: shape (N,), finite.
+
+    A NaN reward would otherwise stop learning silently (KL 0) and still land in Table 3.
+    Everything else passes through unchanged, so the numbers are the plug-in's own.
+    """
+
+    def __init__(self, inner: Any, label: str):
+        self.inner, self.label = inner, label
+
+    def reward(self, batch: Any) -> np.ndarray:
+        """The inner reward, refused unless it is ``(batch.num_steps,)`` and finite."""
+        r = np.asarray(self.inner.reward(batch))
+        n = batch.num_steps
+        if r.shape != (n,):
+            raise BadReward(f"{self.label}: reward() returned shape {r.shape} for a batch of "
+                            f"{n} pairs; it must be ({n},)")  # fmt: skip
+        bad = ~np.isfinite(r)
+        if bad.any():
+            first = int(np.argmax(bad))
+            raise BadReward(f"{self.label}: reward() returned {int(bad.sum())} non-finite "
+                            f"values (the first at pair {first}: {r[first]})")  # fmt: skip
+        return r
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.inner, name)
 
 
 def _run_bc(out: Path, task: Task, demos: Demos, seed: int, config: dict[str, Any],

@@ -133,8 +133,8 @@ def resolve_tasks(spec: str) -> list[str]:
     """``cartpole,hopper`` or group names (classic, mujoco, reacher, all) -> task names."""
     names: list[str] = []
     for part in (p.strip() for p in spec.split(",") if p.strip()):
-        for name in TASK_GROUPS.get(part, (part,)):
-            get_task(name)
+        for given in TASK_GROUPS.get(part.lower(), (part,)):
+            name = get_task(given).name
             if name not in names:
                 names.append(name)
     if not names:

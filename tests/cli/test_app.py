@@ -149,3 +149,19 @@ def test_readme_synopsis_names_every_option():
                 # --results is documented once for every command, under the block.
                 if opt.startswith("--") and opt not in ("--help", "--results"):
                     assert opt in words, f"README's `imitate {name}` synopsis omits {opt}"
+
+
+def test_version_short_help_and_names_in_any_case(tmp_path):
+    from imitate import __version__
+
+    assert runner.invoke(app, ["--version"]).output.strip() == f"imitate {__version__}"
+    assert "Usage: " in runner.invoke(app, ["-h"]).output
+    assert "--trajectories" in runner.invoke(app, ["run", "-h"]).output
+    # the report prints HalfCheetah and GAIL: both are understood as typed there
+    args = ["run-all", "--tasks", "HalfCheetah,Classic", "--algos", "GAIL", "--preset", "smoke",
+            "--dry-run", "--results", str(tmp_path)]  # fmt: skip
+    result = runner.invoke(app, args)
+    assert result.exit_code == 0, result.output
+    assert "halfcheetah" in result.output and "cartpole" in result.output
+    typo = runner.invoke(app, ["evaluate", "halfcheeta", "--results", str(tmp_path)])
+    assert typo.exit_code == 1 and "did you mean 'halfcheetah'?" in typo.output

@@ -148,3 +148,73 @@ def test_a_plugin_is_known_by_its_name_and_version_not_its_module(cartpole_resul
     monkeypatch.syspath_prepend(str(tmp_path))
     again = imitation.run(TASKS["cartpole"], "moved:StateOnlyGAIL", 1, 0, cartpole_results, 2, 500)
     assert again.get("reused") and again["returns"] == first["returns"]
+
+
+PLUGIN_SRC = """
+import numpy as np
+from examples.state_only import StateOnlyGAIL
+
+
+class NaNOnce(StateOnlyGAIL):
+    name = "nanonce"
+
+    def reward(self, batch):
+        r = super().reward(batch)
+        r[3] = np.nan  # one NaN a batch: TRPO's step would silently do nothing
+        return r
+
+
+class Column(StateOnlyGAIL):
+    name = "column"
+
+    def reward(self, batch):
+        return super().reward(batch)[:, None]
+
+
+class Lazy:
+    name = "lazy"
+
+    def __init__(self, task, demos, seed):
+        pass
+
+    def reward(self, batch):
+        return np.zeros(batch.num_steps)
+"""
+
+
+@pytest.mark.parametrize(("cls", "message"), [
+    ("NaNOnce", "bad:NaNOnce: reward() returned 1 non-finite values (the first at pair 3: nan)"),
+    ("Column", "bad:Column: reward() returned shape (519, 1) for a batch of 519 pairs; it must "
+               "be (519,)"),
+])  # fmt: skip
+def test_a_plugins_bad_reward_stops_its_run_in_one_line(cartpole_results, monkeypatch, tmp_path,
+                                                         cls, message):  # fmt: skip
+    monkeypatch.syspath_prepend(str(__import__("pathlib").Path(__file__).parents[2]))
+    (tmp_path / "bad.py").write_text(PLUGIN_SRC)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    args = ["run", f"bad:{cls}", "cartpole", "--trajectories", "1", "--iterations", "2",
+            "--batch-size", "500", "--results", str(cartpole_results)]  # fmt: skip
+    result = runner.invoke(app, args)
+    assert result.exit_code == 1 and "Traceback" not in result.output
+    assert message in result.output
+    out = cartpole_results / f"runs/cartpole/{cls.lower()}/trajs-1/seed-0"
+    assert not (out / "eval.json").exists()
+    failed = json.loads((out / "failed.json").read_text())
+    assert message in failed["error"] and "Traceback" in failed["traceback"]
+
+
+def test_a_plugin_missing_part_of_the_protocol_is_refused_before_it_runs(
+    cartpole_results, monkeypatch, tmp_path
+):
+    (tmp_path / "bad.py").write_text(PLUGIN_SRC)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.syspath_prepend(str(__import__("pathlib").Path(__file__).parents[2]))
+    result = runner.invoke(app, ["run", "bad:Lazy", "cartpole", "--trajectories", "1",
+                                 "--results", str(cartpole_results)])  # fmt: skip
+    assert result.exit_code == 1 and "Traceback" not in result.output
+    lines = result.output.splitlines()
+    assert "bad:Lazy does not implement the cost-learner protocol" in lines[0]
+    assert [x.strip() for x in lines[1:]] == [
+        "it has no update(batch, rng)", "it has no state_dict()", "it has no load_state_dict(state)"
+    ]  # fmt: skip
+    assert not (cartpole_results / "runs/cartpole/lazy").exists()
