@@ -267,7 +267,7 @@ def write_report(results: Path, out: Path | None = None, root: str = "runs") -> 
         "",
         "The same paper-budget TRPO imitation runs by the CPU model that trained them "
         "(`config.json`'s `trained_by`; `several`: resumed on another model; `unrecorded`: "
-        "before runs recorded it). Most sessions ran two runs side by side on two cores.",
+        "before runs recorded it). Most runs ran two side by side on two cores.",
         "",
         md_by_cpu,
         "",

@@ -41,8 +41,8 @@ ARRAYS = ("obs", "acts", "rewards", "lengths", "terminated", "truncated")
 RANDOM_EPISODES = 50  # print_env_randreturn.py (SPEC.md section 7)
 SAMPLING_VERSION = 2
 """Version of the rule that makes a dataset, recorded in ``meta.json``; a dataset made by an
-older one is resampled by ``run-all``.  1: up to 16 episodes at once, exactly n stored.  2 (issue
-13): the paper's pool of W rollouts, n + W - 1 stored in finishing order (``sample_as_pool``)."""
+older one is resampled by ``run-all``.  1: up to 16 episodes at once, exactly n stored.  2: the
+paper's pool of W rollouts, n + W - 1 stored in finishing order (``sample_as_pool``)."""
 
 
 @dataclass(frozen=True, slots=True)

@@ -173,8 +173,9 @@ def rate_here(job: Job, results: Path, cpu: str | None = None) -> float | None:
     of each run's ``config.json`` (of each ``trained_by`` segment, for a run resumed across
     machines): first those of runs of the same algorithm; failing them, of the task's other
     TRPO runs; failing those, of its expert, less ``COST_LEARNER_OVERHEAD``.  The finished
-    runs of another machine measure that machine, which may be several times faster (issue
-    14's sessions: 3-4x), so they come after.  BC, which samples nothing, has no rate.
+    runs of another machine measure that machine, which may be several times faster (3-4x
+    between the machines of the MuJoCo runs), so they come after.  BC, which samples nothing,
+    has no rate.
     """
     cpu = cpu if cpu is not None else cpu_model()
     if job.kind != "run" or job.algo == "bc" or not cpu:
