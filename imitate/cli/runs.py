@@ -168,6 +168,10 @@ def run_all_cmd(
                    + (f" ({unestimated} job{'s' * (unestimated != 1)} with nothing measured "
                       "to go by)"
                       if unestimated else ""))  # fmt: skip
+        side = jobs or os.cpu_count() or 1
+        hours = sum(r["core_h_left"] for r in rows)
+        typer.echo(f"at {side} run{'s' * (side != 1)} side by side on this machine: about "
+                   f"{hours / side:.1f} hours of wall time")  # fmt: skip
         return
     if experts.lower() == "authors":  # their experts are imported, never trained
         from imitate.registry.tasks import get_task

@@ -56,23 +56,31 @@ def figures(runs: pd.DataFrame, t1: pd.DataFrame, t3: pd.DataFrame, results: Pat
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    # a hyphen, not U+2212, which the default font may lack: "-0.2" must not read "0.2"
+    matplotlib.rcParams["axes.unicode_minus"] = False
     out.mkdir(parents=True, exist_ok=True)
     scale = scalers(t1, paper_results())
     written: list[Path] = []
     colors = {a: color(a) for a in [*BUILTIN, *sorted(set(runs.algo) - set(BUILTIN))]}
     for name, group in (("figure1a", CLASSIC), ("figure1b", LOCOMOTION)):
         # Figure 1 in the paper's split: (a) classic control, (b) MuJoCo locomotion
-        tasks = [t for t in group if t in scale["ours"] and (runs.task == t).any()]
+        tasks = [t for t in group if t in scale["paper"] and (runs.task == t).any()]
         written += _scaled_panels(runs, t3, scale, tasks, colors, out, name, plt)
     reacher = runs[runs.task == "reacher"]
-    if len(reacher) and "reacher" in scale["ours"]:  # Reacher's causal-entropy study
+    if len(reacher) and "reacher" in scale["paper"]:  # Reacher's causal-entropy study
         fig, ax = plt.subplots(figsize=(4, 3))
-        for (algo, lam), g in reacher.groupby(["algo", "causal_entropy"]):
-            m = scaled_points(g, scale["ours"]["reacher"])
+        paper = t3[t3.task == "reacher"]
+        for i, ((algo, lam), g) in enumerate(reacher.groupby(["algo", "causal_entropy"])):
+            m = scaled_points(g, scale["paper"]["reacher"])
             label = "BC" if algo == "bc" else f"GAIL λ={lam:g}"
-            ax.errorbar(m.index, m["mean"], m["std"], marker="o", capsize=2, label=label)
-        ax.set(xlabel="expert trajectories", ylabel="scaled return", title="reacher")
-        ax.legend(fontsize=7)
+            c = f"C{i}"
+            ax.errorbar(m.index, m["mean"], m["std"], marker="o", capsize=2, label=label, color=c)
+            pp = paper[(paper.algo == algo) & (paper.causal_entropy.astype(float) == float(lam))]
+            ax.plot(pp.trajectories, to_unit(pp.paper_mean.to_numpy(), scale["paper"]["reacher"]),
+                    "x--", color=c, alpha=0.6, ms=5)  # fmt: skip
+        ax.set(xlabel="expert trajectories", ylabel="scaled to the paper's random 0, expert 1",
+               title="reacher")  # fmt: skip
+        ax.legend(fontsize=7, title="o: ours, x: paper", title_fontsize=7)
         written += save_figure(fig, out, "figure_reacher")
         plt.close(fig)
     written += _learning_curves(runs, out, plt)
@@ -104,24 +112,29 @@ def _scaled_panels(runs: pd.DataFrame, t3: pd.DataFrame, scale: dict[str, Any],
     if not tasks:
         return []
     fig, axes = plt.subplots(1, len(tasks), figsize=(3.2 * len(tasks), 3), squeeze=False)
+    low = -0.2
     for ax, task in zip(axes[0], tasks, strict=True):
         for algo, c in colors.items():
             sel = runs[(runs.task == task) & (runs.algo == algo)]
             if len(sel):
-                g = scaled_points(sel, scale["ours"][task])
+                g = scaled_points(sel, scale["paper"][task])  # Table 3's scale, not ours
+                low = float(np.nanmin([low, *(g["mean"] - g["std"].fillna(0)).tolist()]))
                 ax.plot(g.index, g["mean"], "-o", color=c, label=display(algo), ms=3)
                 ax.fill_between(g.index, g["mean"] - g["std"], g["mean"] + g["std"],
                                 color=c, alpha=0.2)  # fmt: skip
                 for k, r in g.iterrows():  # [n/N runs] where fewer than the paper's
                     if r["count"] < TASKS[task].seeds:
                         ax.annotate(f"{int(r['count'])}/{TASKS[task].seeds}", (k, r["mean"]),
-                                    fontsize=5, color=c, xytext=(2, 2),
+                                    fontsize=7, color=c, xytext=(2, 2),
                                     textcoords="offset points")  # fmt: skip
             pp = t3[(t3.task == task) & (t3.algo == algo)]
-            ax.plot(pp.trajectories, to_unit(pp.paper_mean.to_numpy(), scale["paper"][task]),
-                    "x--", color=c, alpha=0.6, ms=5)  # fmt: skip
-        ax.set(title=task, xlabel="expert trajectories", ylim=(-0.2, 1.2))
-    axes[0][0].set_ylabel("scaled return (random 0, expert 1)")
+            unit = to_unit(pp.paper_mean.to_numpy(), scale["paper"][task])
+            ax.plot(pp.trajectories, unit, "x--", color=c, alpha=0.6, ms=5)
+            low = float(np.nanmin([low, *unit.tolist()]))
+        # every point on the axis: FEM and GTAL on Ant fall far below random
+        ax.set(title=task, xlabel="expert trajectories", ylim=(min(-0.2, low - 0.1), 1.2))
+        low = -0.2
+    axes[0][0].set_ylabel("scaled to the paper's random 0, expert 1")
     axes[0][0].legend(fontsize=7, title="solid: ours, x: paper", title_fontsize=7)
     written = save_figure(fig, out, name)
     plt.close(fig)

@@ -195,6 +195,11 @@ def test_dry_run_estimates_core_hours_and_counts_only_what_a_resume_still_does(
     assert out.exit_code == 0, out.output
     # the smoke expert (untrained here, no timing.csv) has no estimate: the total says so
     assert "pace measured here: 1.0+ (1 job with nothing measured to go by)" in out.output
+    # and the wall time it needs on this machine kind, two runs side by side
+    two = CliRunner().invoke(app, ["run-all", "--tasks", "cartpole", "--algos", "gail",
+                                   "--preset", "smoke", "--seeds", "1", "--dry-run", "--jobs",
+                                   "2", "--results", str(cartpole_results)])  # fmt: skip
+    assert "at 2 runs side by side on this machine: about 0.5 hours of wall time" in two.output
     # as printed: "+" where some jobs had nothing measured, "?" where none had, "-" when done
     assert [_core_hours(*a) for a in [(1.04, 0), (1.0, 3), (0.0, 2), (0.0, 0)]] == [
         "1.0", "1.0+", "?", "-"]  # fmt: skip
