@@ -301,8 +301,8 @@ def table3_wide(t3: pd.DataFrame) -> pd.DataFrame:
             ours = pm(r.mean, r.std) + (
                 f" (n={r.runs})" if r.runs > 1 else f" (n=1; ± over {r.std_over})" if r.runs else ""
             )
-            if r.flags and r.flags != "not run":
-                ours += f" [{r.flags}]"
+            ours += f" [{r.flags}]" if r.flags and r.flags != "not run" else ""
+            ours += (" ✓" if r.within_band else " ✗") if r.runs and r.algo in BUILTIN else ""
             row[f"{name} (ours)"] = ours
             row[f"{name} (paper)"] = (pm(r.paper_mean, r.paper_std) if r.algo in BUILTIN
                                       else "—")  # a plug-in: no paper number  # fmt: skip

@@ -166,20 +166,12 @@ def write_report(results: Path, out: Path | None = None, root: str = "runs") -> 
         "",
         verdict,
         "",
-        "## Table 1: environments, random and expert performance",
+        "## Figure 1: scaled return against dataset size (solid: ours, x: the paper)",
         "",
-        "As in the paper, the expert column is the return of the stored dataset's trajectories "
-        "(the stochastic expert); 'expert scaled' is (ours - our random) / (paper expert - "
-        "paper random), and 'expert training' is how long our expert trained.",
-        "",
-        md1,
-        "",
-        "## Table 2: budgets of FEM, GTAL and GAIL",
-        "",
-        md2,
+        *[f"![{p.stem}]({p.name})" for p in figs if p.stem in ("figure1a", "figure1b")],
         "",
         "## Table 3: learned policy performance (mean ± std across runs of per-run means; "
-        "a one-run cell: ± over its rollouts)",
+        "a one-run cell: ± over its rollouts; ✓ in the paper's band, ✗ outside it)",
         "",
         md3,
         "",
@@ -201,7 +193,6 @@ def write_report(results: Path, out: Path | None = None, root: str = "runs") -> 
             if md_ent
             else []
         ),
-        *authors_sections(results, t3, runs, out),
         "## Cells outside the paper's band",
         "",
         "A cell is inside when |ours - paper| is at most its band: 2 of the paper's std or 5% "
@@ -213,6 +204,19 @@ def write_report(results: Path, out: Path | None = None, root: str = "runs") -> 
         "the verdicts.",
         "",
         md_far,
+        "",
+        *authors_sections(results, t3, runs, out),
+        "## Table 1: environments, random and expert performance",
+        "",
+        "As in the paper, the expert column is the return of the stored dataset's trajectories "
+        "(the stochastic expert); 'expert scaled' is (ours - our random) / (paper expert - "
+        "paper random), and 'expert training' is how long our expert trained.",
+        "",
+        md1,
+        "",
+        "## Table 2: budgets of FEM, GTAL and GAIL",
+        "",
+        md2,
         "",
         *(
             [
@@ -279,7 +283,11 @@ def write_report(results: Path, out: Path | None = None, root: str = "runs") -> 
         "",
         "## Figures",
         "",
-        *[f"![{p.stem}]({p.name})" for p in figs if p.suffix == ".png"],
+        *[
+            f"![{p.stem}]({p.name})"
+            for p in figs
+            if p.suffix == ".png" and p.stem not in ("figure1a", "figure1b")
+        ],
         "",
     ]
     if got.problems:
