@@ -11,6 +11,7 @@ import json
 from pathlib import Path
 from typing import Annotated
 
+import numpy as np
 import typer
 
 from imitate.cli.options import (
@@ -187,6 +188,56 @@ def import_expert_cmd(
         f"{rec['mean']:.2f} +/- {rec['std']:.2f}, stochastic {sto['mean']:.2f} +/- "
         f"{sto['std']:.2f} -> {expert_dir(expert_results(results, 'authors'), task)}"
     )
+
+
+@app.command("components")
+@clean_errors
+def components_cmd(
+    task: TaskArg,
+    algo: Annotated[
+        str | None, typer.Option(help="A run's method (default: TASK's expert).")
+    ] = None,
+    trajectories: Annotated[int | None, typer.Option(help="The run's dataset size k.")] = None,
+    seed: SeedOpt = 0,
+    episodes: Annotated[int, typer.Option(help="Episodes through env.step.")] = 5,
+    results: ResultsOpt = Path("results"),
+    experts: ExpertsOpt = "ours",
+) -> None:
+    """Split a policy's return into the env's reward terms; write components.json beside it.
+
+    The expert acts stochastically (as it made its dataset), a run's policy by its mean (as
+    its eval.json).  Example: imitate components halfcheetah --algo gail --trajectories 25
+    """
+    t, results = task_and_results(task, seed, results, experts)
+    task = t.name
+    positive("--episodes", episodes)
+    from imitate.stages.components import components, write_components
+    from imitate.stages.expert import load_policy
+    from imitate.stages.imitation import run_dir
+    from imitate.store.runs import expert_dir
+
+    if algo is None:
+        if trajectories is not None:
+            raise ImitateError("--trajectories goes with --algo (a run's policy)")
+        out, deterministic = expert_dir(results, task), False
+    else:
+        if trajectories is None:
+            raise ImitateError("--algo needs --trajectories K (which run)")
+        from imitate.registry.algorithms import resolve
+
+        out, deterministic = (
+            run_dir(results, task, resolve(algo).name, trajectories, seed, 0.0),
+            True,
+        )
+    policy, _ = load_policy(out / "policy.pt", t)
+    rec = components(t, policy, episodes, seed, deterministic)
+    path = write_components(out, rec)
+    terms = ", ".join(
+        f"{k.removeprefix('reward_')} {np.mean(v):,.1f}" for k, v in rec["terms"].items()
+    )
+    typer.echo(f"{task} {algo or 'expert'}: return {np.mean(rec['returns']):,.1f} = {terms}; "
+               f"{100 * rec['outside_bounds']:.1f}% of action components outside the bounds, "
+               f"mean |a| {rec['mean_abs_action']:.2f} -> {path}")  # fmt: skip
 
 
 @app.command("sample-data")
