@@ -55,7 +55,8 @@ def budget_table(
     rows = []
     keys = ["task", "algo", "causal_entropy"]
     for (task, algo, lam), g in curves[curves.task.isin(list(bounds))].groupby(keys):
-        row: dict[str, Any] = {"task": task, "algo": algo, "causal_entropy": lam,
+        # λ as written (1e-3 is "0.001", not a 2-decimal "0.00")
+        row: dict[str, Any] = {"task": task, "algo": algo, "causal_entropy": f"{lam:g}",
                                "runs": g.groupby(["trajectories", "seed"]).ngroups}  # fmt: skip
         for f in FRACTIONS:
             picks = []
@@ -78,15 +79,24 @@ def budget_figure(
     if not tasks:
         return None
     fig, axes = plt.subplots(1, len(tasks), figsize=(3.4 * len(tasks), 3), squeeze=False)
+    from imitate.registry.algorithms import color, display
+
+    styles = ("-", "--", ":", "-.")
     for ax, task in zip(axes[0], tasks, strict=True):
         sel = curves[curves.task == task]
+        low = -0.2
         for (algo, lam), g in sel.groupby(["algo", "causal_entropy"]):
             m = g.groupby("iteration").agg(env=("env_steps", "mean"), mean=("eval_mean", "mean"))
             n = g.groupby(["trajectories", "seed"]).ngroups
-            label = algo.upper() + (f" λ={lam:g}" if lam else "") + f" ({n} runs)"
-            ax.plot(m.env, _scaled(m["mean"], bounds[task]), "-", lw=1, label=label)
+            lams = sorted(sel[sel.algo == algo].causal_entropy.unique())
+            # an algorithm keeps Figure 1's colour; its λ variants differ by line style
+            label = display(algo) + (f" λ={lam:g}" if len(lams) > 1 else "") + f" ({n} runs)"
+            y = _scaled(m["mean"], bounds[task])
+            ax.plot(m.env, y, styles[lams.index(lam) % len(styles)], lw=1, label=label,
+                    color=color(algo))  # fmt: skip
+            low = float(np.nanmin([low, *np.asarray(y, dtype=float).tolist()]))
         ax.axhline(1.0, color="grey", lw=0.5, ls="--")
-        ax.set(title=task, xlabel="env steps", ylim=(-0.2, 1.3))
+        ax.set(title=task, xlabel="env steps", ylim=(min(-0.2, low - 0.1), 1.3))
         ax.legend(fontsize=6)
-    axes[0][0].set_ylabel("scaled return (10 episodes)")
+    axes[0][0].set_ylabel("scaled as Table 3 (0 random, 1 the paper's expert)")
     return fig

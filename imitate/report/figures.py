@@ -22,6 +22,18 @@ def to_unit(x: np.ndarray | float, bounds: tuple[float, float]) -> Any:
     return (np.asarray(x) - lo) / (hi - lo) if hi != lo else np.asarray(x) * np.nan
 
 
+def table3_bounds(scale: dict[str, Any], task: str) -> tuple[float, float]:
+    """Table 3's ``scaled`` as ``to_unit`` bounds: our random at 0, the paper's span to 1.
+
+    (ours - our random) / (paper expert - paper random), the band rule's score; the paper's
+    own points are scaled by its random and expert.  Our random, where not scored, is the
+    paper's.
+    """
+    p_random, p_expert = scale["paper"][task]
+    lo = scale["ours"].get(task, (p_random, p_expert))[0]
+    return lo, lo + (p_expert - p_random)
+
+
 def scaled_points(runs: pd.DataFrame, bounds: tuple[float, float]) -> pd.DataFrame:
     """Per dataset size of ``runs`` (one task and method): scaled mean, std and run count.
 
@@ -71,15 +83,15 @@ def figures(runs: pd.DataFrame, t1: pd.DataFrame, t3: pd.DataFrame, results: Pat
         fig, ax = plt.subplots(figsize=(4, 3))
         paper = t3[t3.task == "reacher"]
         for i, ((algo, lam), g) in enumerate(reacher.groupby(["algo", "causal_entropy"])):
-            m = scaled_points(g, scale["paper"]["reacher"])
+            m = scaled_points(g, table3_bounds(scale, "reacher"))
             label = "BC" if algo == "bc" else f"GAIL λ={lam:g}"
             c = f"C{i}"
             ax.errorbar(m.index, m["mean"], m["std"], marker="o", capsize=2, label=label, color=c)
             pp = paper[(paper.algo == algo) & (paper.causal_entropy.astype(float) == float(lam))]
             ax.plot(pp.trajectories, to_unit(pp.paper_mean.to_numpy(), scale["paper"]["reacher"]),
                     "x--", color=c, alpha=0.6, ms=5)  # fmt: skip
-        ax.set(xlabel="expert trajectories", ylabel="scaled to the paper's random 0, expert 1",
-               title="reacher")  # fmt: skip
+        ax.set(xlabel="expert trajectories", title="reacher",
+               ylabel="scaled as Table 3 (0 random, 1 the paper's expert)")  # fmt: skip
         ax.legend(fontsize=7, title="o: ours, x: paper", title_fontsize=7)
         written += save_figure(fig, out, "figure_reacher")
         plt.close(fig)
@@ -117,7 +129,7 @@ def _scaled_panels(runs: pd.DataFrame, t3: pd.DataFrame, scale: dict[str, Any],
         for algo, c in colors.items():
             sel = runs[(runs.task == task) & (runs.algo == algo)]
             if len(sel):
-                g = scaled_points(sel, scale["paper"][task])  # Table 3's scale, not ours
+                g = scaled_points(sel, table3_bounds(scale, task))  # Table 3's own scale
                 low = float(np.nanmin([low, *(g["mean"] - g["std"].fillna(0)).tolist()]))
                 ax.plot(g.index, g["mean"], "-o", color=c, label=display(algo), ms=3)
                 ax.fill_between(g.index, g["mean"] - g["std"], g["mean"] + g["std"],
@@ -134,7 +146,7 @@ def _scaled_panels(runs: pd.DataFrame, t3: pd.DataFrame, scale: dict[str, Any],
         # every point on the axis: FEM and GTAL on Ant fall far below random
         ax.set(title=task, xlabel="expert trajectories", ylim=(min(-0.2, low - 0.1), 1.2))
         low = -0.2
-    axes[0][0].set_ylabel("scaled to the paper's random 0, expert 1")
+    axes[0][0].set_ylabel("scaled as Table 3 (0 random, 1 the paper's expert)")
     axes[0][0].legend(fontsize=7, title="solid: ours, x: paper", title_fontsize=7)
     written = save_figure(fig, out, name)
     plt.close(fig)
