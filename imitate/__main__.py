@@ -1,5 +1,5 @@
 """``python -m imitate`` runs the command-line interface."""
 
-from imitate.cli.app import app
+from imitate.cli.app import main_entry
 
-app()
+main_entry()

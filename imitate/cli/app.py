@@ -35,7 +35,9 @@ from imitate.cli.runs import diagnose_cmd, in_flight_cmd, report_cmd, run_all_cm
 from imitate.registry.tasks import TASKS, get_task
 from imitate.store.runs import ImitateError
 
-PolicyOpt = Annotated[Path | None, typer.Option(help="Policy file (default: TASK's expert).")]
+PolicyOpt = Annotated[
+    Path | None, typer.Option(help="Policy file (default: TASK's expert).", metavar="FILE")
+]
 
 app = typer.Typer(
     add_completion=False,
@@ -57,7 +59,9 @@ def _version(value: bool) -> None:
 def main(
     version: Annotated[
         bool,
-        typer.Option("--version", callback=_version, is_eager=True, help="Print the version."),
+        typer.Option(
+            "--version", callback=_version, is_eager=True, help="Print the version.", metavar=""
+        ),
     ] = False,
 ) -> None:
     """Regenerate the experiments of GAIL (Ho & Ermon 2016): experts, data, BC/FEM/GTAL/GAIL."""
@@ -65,7 +69,10 @@ def main(
 
 @app.command("tasks")
 def tasks_cmd() -> None:
-    """Print the task registry: the paper's per-task settings and our deviations."""
+    """Print the task registry: the paper's per-task settings and our deviations.
+
+    Example: ``imitate tasks``
+    """
     from rich.console import Console
     from rich.table import Table
 
@@ -98,7 +105,7 @@ def tasks_cmd() -> None:
 @clean_errors
 def train_expert_cmd(
     task: TaskArg,
-    iterations: Annotated[int | None, typer.Option(help="TRPO iterations.")] = None,
+    iterations: Annotated[int | None, typer.Option(help="TRPO iterations.", metavar="N")] = None,
     batch_size: BatchOpt = None,
     seed: SeedOpt = 0,
     results: ResultsOpt = Path("results"),
@@ -107,7 +114,10 @@ def train_expert_cmd(
     backend: BackendOpt = "gymnasium",
     tensorboard: TensorBoardOpt = None,
 ) -> None:
-    """Train TASK's expert with the paper's TRPO on the true reward (resumes if interrupted)."""
+    """Train TASK's expert with the paper's TRPO on the true reward (resumes if interrupted).
+
+    Example: ``imitate train-expert hopper``
+    """
     t = task_with_budget(task, iterations, batch_size)
     task = t.name  # the registry's spelling (HalfCheetah -> halfcheetah)
     non_negative("--seed", seed)
@@ -126,16 +136,25 @@ def train_expert_cmd(
 def evaluate_cmd(
     task: TaskArg,
     policy: PolicyOpt = None,
-    episodes: Annotated[int, typer.Option(help="Rollouts.")] = 50,
-    stochastic: Annotated[bool, typer.Option(help="Sample actions instead of the mode.")] = False,
-    random: Annotated[bool, typer.Option("--random", help="Uniform random actions.")] = False,
+    episodes: Annotated[int, typer.Option(help="Rollouts.", metavar="N")] = 50,
+    stochastic: Annotated[
+        bool, typer.Option(help="Sample actions instead of the mode.", metavar="")
+    ] = False,
+    random: Annotated[
+        bool, typer.Option("--random", help="Uniform random actions.", metavar="")
+    ] = False,
     seed: SeedOpt = 0,
     results: ResultsOpt = Path("results"),
-    json_out: Annotated[Path | None, typer.Option("--json", help="Also write the record.")] = None,
+    json_out: Annotated[
+        Path | None, typer.Option("--json", help="Also write the record.", metavar="FILE")
+    ] = None,
     backend: BackendOpt = "gymnasium",
     experts: ExpertsOpt = "ours",
 ) -> None:
-    """Score a saved policy (or the uniform-random policy) on TASK by its true return."""
+    """Score a saved policy (or the uniform-random policy) on TASK by its true return.
+
+    Example: ``imitate evaluate hopper --episodes 10 --stochastic``
+    """
     t, results = task_and_results(task, seed, results, experts)
     task = t.name
     positive("--episodes", episodes)
@@ -169,11 +188,18 @@ def evaluate_cmd(
 def import_expert_cmd(
     task: TaskArg,
     results: ResultsOpt = Path("results"),
-    force: Annotated[bool, typer.Option(help="Import again over an imported expert.")] = False,
-    episodes: Annotated[int, typer.Option(help="Rollouts of its eval.json, each mode.")] = 50,
+    force: Annotated[
+        bool, typer.Option(help="Import again over an imported expert.", metavar="")
+    ] = False,
+    episodes: Annotated[
+        int, typer.Option(help="Rollouts of its eval.json, each mode.", metavar="N")
+    ] = 50,
     seed: SeedOpt = 0,
 ) -> None:
-    """Import the authors' expert for TASK (their published snapshot) into results/authors/."""
+    """Import the authors' expert for TASK (their published snapshot) into results/authors/.
+
+    Example: ``imitate import-expert halfcheetah``
+    """
     t = get_task(task)
     task = t.name
     positive("--episodes", episodes)
@@ -195,11 +221,13 @@ def import_expert_cmd(
 def components_cmd(
     task: TaskArg,
     algo: Annotated[
-        str | None, typer.Option(help="A run's method (default: TASK's expert).")
+        str | None, typer.Option(help="A run's method (default: TASK's expert).", metavar="ALGO")
     ] = None,
-    trajectories: Annotated[int | None, typer.Option(help="The run's dataset size k.")] = None,
+    trajectories: Annotated[
+        int | None, typer.Option(help="The run's dataset size k.", metavar="N")
+    ] = None,
     seed: SeedOpt = 0,
-    episodes: Annotated[int, typer.Option(help="Episodes through env.step.")] = 5,
+    episodes: Annotated[int, typer.Option(help="Episodes through env.step.", metavar="N")] = 5,
     results: ResultsOpt = Path("results"),
     experts: ExpertsOpt = "ours",
 ) -> None:
@@ -245,32 +273,42 @@ def components_cmd(
 def sample_data_cmd(
     task: TaskArg,
     trajectories: Annotated[
-        int | None, typer.Option(help="Trajectories to sample (default: the paper's count).")
+        int | None,
+        typer.Option(help="Trajectories to sample (default: the paper's count).", metavar="N"),
     ] = None,
-    expert: Annotated[Path | None, typer.Option(help="Expert policy file.")] = None,
+    expert: Annotated[Path | None, typer.Option(help="Expert policy file.", metavar="FILE")] = None,
     seed: SeedOpt = 0,
     results: ResultsOpt = Path("results"),
     show: Annotated[
-        bool, typer.Option("--show", help="Only print pairs per dataset size (existing dataset).")
+        bool,
+        typer.Option(
+            "--show", help="Only print pairs per dataset size (existing dataset).", metavar=""
+        ),
     ] = False,
     force: Annotated[
-        bool, typer.Option(help="Resample even if a matching dataset exists.")
+        bool, typer.Option(help="Resample even if a matching dataset exists.", metavar="")
     ] = False,
     backend: BackendOpt = "gymnasium",
     order: Annotated[
         str,
         typer.Option(
             help="finish: the paper's n + W - 1 trajectories in finishing order; "
-            "start: exactly n, trajectory i the i-th started (unbiased)."
+            "start: exactly n, trajectory i the i-th started (unbiased).",
+            metavar="finish|start",
         ),
     ] = "finish",
     workers: Annotated[
         int | None,
-        typer.Option(help="W, rollouts at once (default: the task's, 7 classic, 4 MuJoCo)."),
+        typer.Option(
+            help="W, rollouts at once (default: the task's, 7 classic, 4 MuJoCo).", metavar="N"
+        ),
     ] = None,
     experts: ExpertsOpt = "ours",
 ) -> None:
-    """Sample TASK's expert dataset (stochastic expert) and the Table 1 figures."""
+    """Sample TASK's expert dataset (stochastic expert) and the Table 1 figures.
+
+    Example: ``imitate sample-data hopper --show``
+    """
     t, results = task_and_results(task, seed, results, experts)
     task = t.name
     positive("--trajectories", trajectories)
@@ -299,14 +337,22 @@ def sample_data_cmd(
 @clean_errors
 def export_data_cmd(
     task: TaskArg,
-    minari: Annotated[bool, typer.Option("--minari", help="Write a local Minari dataset.")] = False,
+    minari: Annotated[
+        bool, typer.Option("--minari", help="Write a local Minari dataset.", metavar="")
+    ] = False,
     dataset_id: Annotated[
-        str | None, typer.Option(help="Minari dataset id (default imitate/TASK/expert-v0).")
+        str | None,
+        typer.Option(help="Minari dataset id (default imitate/TASK/expert-v0).", metavar="ID"),
     ] = None,
     results: ResultsOpt = Path("results"),
-    force: Annotated[bool, typer.Option(help="Replace an existing Minari dataset.")] = False,
+    force: Annotated[
+        bool, typer.Option(help="Replace an existing Minari dataset.", metavar="")
+    ] = False,
 ) -> None:
-    """Export TASK's expert dataset (full episodes, reference scores) as a Minari dataset."""
+    """Export TASK's expert dataset (full episodes, reference scores) as a Minari dataset.
+
+    Example: ``imitate export-data hopper --minari``
+    """
     t = get_task(task)
     task = t.name
     if not minari:
@@ -322,11 +368,16 @@ def export_data_cmd(
 @clean_errors
 def import_data_cmd(
     task: TaskArg,
-    minari: Annotated[str, typer.Option("--minari", help="Local Minari dataset id to import.")],
+    minari: Annotated[
+        str, typer.Option("--minari", help="Local Minari dataset id to import.", metavar="ID")
+    ],
     results: ResultsOpt = Path("results"),
-    force: Annotated[bool, typer.Option(help="Replace an existing dataset.")] = False,
+    force: Annotated[bool, typer.Option(help="Replace an existing dataset.", metavar="")] = False,
 ) -> None:
-    """Import a local Minari dataset of TASK's env as results/data/TASK (same contract)."""
+    """Import a local Minari dataset of TASK's env as results/data/TASK (same contract).
+
+    Example: ``imitate import-data hopper --minari imitate/hopper/expert-v0``
+    """
     t = get_task(task)
     task = t.name
     from imitate.stages.minari_io import import_minari
@@ -343,3 +394,31 @@ app.command("run-all")(run_all_cmd)
 app.command("in-flight")(in_flight_cmd)
 app.command("report")(report_cmd)
 app.command("diagnose")(diagnose_cmd)
+
+
+def main_entry() -> None:
+    """The ``imitate`` command: the app, with a usage error as one ``error:`` line, exit 2.
+
+    Click prints a usage error (a missing option, a bad value) in a box by default; the
+    promise is one line naming the problem, as for every other bad input.
+    """
+    import sys
+
+    try:
+        # not standalone, click returns a command's exit status instead of exiting
+        status = app(standalone_mode=False)
+        sys.exit(status if isinstance(status, int) else 0)
+    except typer.Exit as e:
+        sys.exit(e.exit_code)
+    except typer.Abort:
+        typer.echo("interrupted", err=True)
+        sys.exit(130)
+    except Exception as e:  # click's usage errors (typer may vendor click: matched by shape)
+        message = getattr(e, "format_message", None)
+        if message is None:
+            raise
+        ctx = getattr(e, "ctx", None)
+        command = ctx.command_path if ctx is not None else "imitate"
+        if message():  # no_args_is_help has printed the help and has nothing to add
+            typer.echo(f"error: {message()} (see `{command} --help`)", err=True)
+        sys.exit(getattr(e, "exit_code", 2))

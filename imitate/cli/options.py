@@ -18,7 +18,7 @@ from imitate.store.runs import ImitateError
 F = TypeVar("F", bound=Callable[..., Any])
 
 
-ResultsOpt = Annotated[Path, typer.Option("--results", help="Results directory.")]
+ResultsOpt = Annotated[Path, typer.Option("--results", help="Results directory.", metavar="DIR")]
 
 
 ExpertsOpt = Annotated[
@@ -27,6 +27,7 @@ ExpertsOpt = Annotated[
         "--experts",
         help="Expert source: ours (results/) or authors (the paper's own experts, imported "
         "into results/authors/ with its datasets and runs).",
+        metavar="ours|authors",
     ),
 ]
 
@@ -46,7 +47,12 @@ def task_and_results(task: str, seed: int, results: Path, experts: str) -> tuple
 
 
 BackendOpt = Annotated[
-    str, typer.Option("--backend", help="Simulator: gymnasium, or envpool (optional extra).")
+    str,
+    typer.Option(
+        "--backend",
+        help="Simulator: gymnasium, or envpool (optional extra).",
+        metavar="gymnasium|envpool",
+    ),
 ]
 
 
@@ -124,7 +130,8 @@ TensorBoardOpt = Annotated[
     Path | None,
     typer.Option(
         help="Also write progress.csv's scalars as TensorBoard events under DIR, one "
-        "directory per run named like its results path (imitate[tensorboard])."
+        "directory per run named like its results path (imitate[tensorboard]).",
+        metavar="DIR",
     ),
 ]
 
@@ -166,8 +173,12 @@ def task_with_budget(task: str, iterations: int | None, batch_size: int | None) 
     return t
 
 
-TaskArg = Annotated[str, typer.Argument(help="Task name (see `imitate tasks`).")]
-SeedOpt = Annotated[int, typer.Option(help="Random seed.")]
-BatchOpt = Annotated[int | None, typer.Option(help="Pairs per TRPO iteration.")]
-SetOpt = Annotated[list[str] | None, typer.Option("--set", help="TRPO override KEY=VALUE.")]
-RestartOpt = Annotated[bool, typer.Option("--force", help="Start over, discarding any checkpoint.")]
+TaskArg = Annotated[str, typer.Argument(help="Task name (see `imitate tasks`).", metavar="TASK")]
+SeedOpt = Annotated[int, typer.Option(help="Random seed.", metavar="S")]
+BatchOpt = Annotated[int | None, typer.Option(help="Pairs per TRPO iteration.", metavar="N")]
+SetOpt = Annotated[
+    list[str] | None, typer.Option("--set", help="TRPO override KEY=VALUE.", metavar="KEY=VALUE")
+]
+RestartOpt = Annotated[
+    bool, typer.Option("--force", help="Start over, discarding any checkpoint.", metavar="")
+]

@@ -32,16 +32,24 @@ from imitate.store.runs import ImitateError
 @clean_errors
 def run_cmd(
     algo: Annotated[
-        str, typer.Argument(help="bc, fem, gtal, gail, an installed plug-in, or MODULE:CLASS.")
+        str,
+        typer.Argument(
+            help="bc, fem, gtal, gail, an installed plug-in, or MODULE:CLASS.", metavar="ALGO"
+        ),
     ],
     task: TaskArg,
-    trajectories: Annotated[int, typer.Option(help="Dataset size k (expert trajectories).")],
-    seed: Annotated[int, typer.Option(help="Run seed.")] = 0,
+    trajectories: Annotated[
+        int, typer.Option(help="Dataset size k (expert trajectories).", metavar="N")
+    ],
+    seed: Annotated[int, typer.Option(help="Run seed.", metavar="N")] = 0,
     iterations: Annotated[
-        int | None, typer.Option(help="TRPO iterations (BC: minibatch steps); default Table 2.")
+        int | None,
+        typer.Option(help="TRPO iterations (BC: minibatch steps); default Table 2.", metavar="N"),
     ] = None,
     batch_size: BatchOpt = None,
-    causal_entropy: Annotated[float, typer.Option(help="Causal-entropy weight lambda.")] = 0.0,
+    causal_entropy: Annotated[
+        float, typer.Option(help="Causal-entropy weight lambda.", metavar="X")
+    ] = 0.0,
     results: ResultsOpt = Path("results"),
     set_: SetOpt = None,
     force: RestartOpt = False,
@@ -49,7 +57,10 @@ def run_cmd(
     tensorboard: TensorBoardOpt = None,
     experts: ExpertsOpt = "ours",
 ) -> None:
-    """Run one imitation run of ALGO on TASK's expert dataset (resumes if interrupted)."""
+    """Run one imitation run of ALGO on TASK's expert dataset (resumes if interrupted).
+
+    Example: ``imitate run gail hopper --trajectories 4 --seed 1``
+    """
     t = task_with_budget(task, iterations, batch_size)
     task = t.name  # the registry's spelling (HalfCheetah -> halfcheetah)
     non_negative("--seed", seed)
@@ -70,40 +81,62 @@ def run_cmd(
 @clean_errors
 def run_all_cmd(
     tasks: Annotated[
-        str, typer.Option(help="Tasks or groups (classic, reacher, mujoco, all), comma-separated.")
+        str,
+        typer.Option(
+            help="Tasks or groups (classic, reacher, mujoco, all), comma-separated.", metavar="LIST"
+        ),
     ] = "cartpole",
     algos: Annotated[
-        str, typer.Option(help="Algorithms, comma-separated (built in, plug-ins, MODULE:CLASS).")
+        str,
+        typer.Option(
+            help="Algorithms, comma-separated (built in, plug-ins, MODULE:CLASS).", metavar="LIST"
+        ),
     ] = "bc,fem,gtal,gail",
     preset: Annotated[
-        str, typer.Option(help="paper, quick (paper budget, 1 run at the end sizes) or smoke.")
+        str,
+        typer.Option(
+            help="paper, quick (paper budget, 1 run at the end sizes) or smoke.",
+            metavar="paper|quick|smoke",
+        ),
     ] = "quick",
-    seeds: Annotated[int | None, typer.Option(help="Runs per cell (default: preset's).")] = None,
+    seeds: Annotated[
+        int | None, typer.Option(help="Runs per cell (default: preset's).", metavar="N")
+    ] = None,
     sizes: Annotated[
         str | None,
-        typer.Option(help="Only these dataset sizes, comma-separated (default: the preset's)."),
+        typer.Option(
+            help="Only these dataset sizes, comma-separated (default: the preset's).",
+            metavar="4,25",
+        ),
     ] = None,
-    jobs: Annotated[int | None, typer.Option(help="Parallel workers (default: cores).")] = None,
-    executor: Annotated[str, typer.Option(help="local or ray.")] = "local",
+    jobs: Annotated[
+        int | None, typer.Option(help="Parallel workers (default: cores).", metavar="N")
+    ] = None,
+    executor: Annotated[str, typer.Option(help="local or ray.", metavar="local|ray")] = "local",
     ray_address: Annotated[
-        str | None, typer.Option(help="Ray cluster address (auto: join a running one).")
+        str | None,
+        typer.Option(help="Ray cluster address (auto: join a running one).", metavar="ADDR"),
     ] = None,
-    dry_run: Annotated[bool, typer.Option(help="Only print the grid and what is left.")] = False,
+    dry_run: Annotated[
+        bool, typer.Option(help="Only print the grid and what is left.", metavar="")
+    ] = False,
     results: ResultsOpt = Path("results"),
-    force: Annotated[bool, typer.Option(help="Redo finished runs.")] = False,
+    force: Annotated[bool, typer.Option(help="Redo finished runs.", metavar="")] = False,
     backend: BackendOpt = "gymnasium",
     until: Annotated[
         str | None,
         typer.Option(
             help="HH:MM (local, next occurrence) or an ISO time: start no run that "
-            "would end later, and stop runs in flight then, keeping checkpoints."
+            "would end later, and stop runs in flight then, keeping checkpoints.",
+            metavar="HH:MM",
         ),
     ] = None,
     fill: Annotated[
         bool,
         typer.Option(
             help="With --until: start runs until then even if they cannot finish; they "
-            "stop at --until with their checkpoints, so no core idles before it."
+            "stop at --until with their checkpoints, so no core idles before it.",
+            metavar="",
         ),
     ] = False,
     tensorboard: TensorBoardOpt = None,
@@ -111,19 +144,24 @@ def run_all_cmd(
         bool,
         typer.Option(
             help="Every task's smallest and largest sizes first, task by task, "
-            "instead of one task's whole block after another."
+            "instead of one task's whole block after another.",
+            metavar="",
         ),
     ] = False,
     report: Annotated[
         bool,
         typer.Option(
             help="Write the report when the sweep ends. --no-report where several run-all "
-            "processes share one results directory: run `imitate report` once after."
+            "processes share one results directory: run `imitate report` once after.",
+            metavar="",
         ),
     ] = True,
     experts: ExpertsOpt = "ours",
 ) -> None:
-    """Run the whole pipeline: missing experts, datasets, then every run of the grid."""
+    """Run the whole pipeline: missing experts, datasets, then every run of the grid.
+
+    Example: ``imitate run-all --tasks mujoco --preset paper --until 18:00 --fill``
+    """
     import os
 
     from imitate.sweep import run_all as sweep
@@ -243,6 +281,8 @@ def in_flight_cmd(results: ResultsOpt = Path("results")) -> None:
     ``git add -f $(imitate in-flight)`` commits those of runs in flight, so that the next
     ``run-all`` resumes them bit-identically.  The runs on the authors' experts
     (``RESULTS/authors``) are listed too.
+
+    Example: ``git add -f $(imitate in-flight)``
     """
     from imitate.store.runs import unfinished_checkpoints
 
@@ -254,20 +294,29 @@ def in_flight_cmd(results: ResultsOpt = Path("results")) -> None:
 @clean_errors
 def diagnose_cmd(
     algo: Annotated[
-        str | None, typer.Argument(help="bc, fem, gtal, gail or a plug-in's name.")
+        str | None, typer.Argument(help="bc, fem, gtal, gail or a plug-in's name.", metavar="ALGO")
     ] = None,
-    task: Annotated[str | None, typer.Argument(help="Task name (see `imitate tasks`).")] = None,
+    task: Annotated[
+        str | None, typer.Argument(help="Task name (see `imitate tasks`).", metavar="TASK")
+    ] = None,
     trajectories: Annotated[
-        int | None, typer.Option(help="Dataset size k (expert trajectories).")
+        int | None, typer.Option(help="Dataset size k (expert trajectories).", metavar="N")
     ] = None,
-    causal_entropy: Annotated[float, typer.Option(help="Causal-entropy weight lambda.")] = 0.0,
+    causal_entropy: Annotated[
+        float, typer.Option(help="Causal-entropy weight lambda.", metavar="X")
+    ] = 0.0,
     all_cells: Annotated[
         bool,
-        typer.Option("--all", help="Every Table 3 cell outside the band, into one file (--out)."),
+        typer.Option(
+            "--all", help="Every Table 3 cell outside the band, into one file (--out).", metavar=""
+        ),
     ] = False,
     out: Annotated[
         Path | None,
-        typer.Option(help="With --all: the file to write (default RESULTS/report/diagnoses.md)."),
+        typer.Option(
+            help="With --all: the file to write (default RESULTS/report/diagnoses.md).",
+            metavar="PATH",
+        ),
     ] = None,
     results: ResultsOpt = Path("results"),
     experts: ExpertsOpt = "ours",
@@ -275,6 +324,8 @@ def diagnose_cmd(
     """What one Table 3 cell's runs did, beside the paper: for a cell outside the band.
 
     ``--all`` writes the diagnosis of every cell outside the band to one Markdown file.
+
+    Example: ``imitate diagnose gail walker --trajectories 4``
     """
     from imitate.registry.algorithms import UnknownAlgorithm, resolve
     from imitate.registry.tasks import get_task
@@ -312,17 +363,26 @@ def diagnose_cmd(
 def report_cmd(
     results: ResultsOpt = Path("results"),
     out: Annotated[
-        Path | None, typer.Option(help="Output directory (default results/report).")
+        Path | None, typer.Option(help="Output directory (default results/report).", metavar="PATH")
     ] = None,
-    runs: Annotated[str, typer.Option(help="Runs folder under --results (runs, runs-quick).")] = (
-        "runs"
-    ),
+    runs: Annotated[
+        str,
+        typer.Option(
+            help="Runs folder under --results (runs, runs-quick).", metavar="runs|runs-quick"
+        ),
+    ] = ("runs"),
     readme: Annotated[
         Path | None,
-        typer.Option(help="Also write the verdict table into this README, between its markers."),
+        typer.Option(
+            help="Also write the verdict table into this README, between its markers.",
+            metavar="FILE",
+        ),
     ] = None,
 ) -> None:
-    """Write Tables 1-3 (Markdown, CSV, LaTeX), Figure 1 and learning curves beside the paper's."""
+    """Write Tables 1-3 (Markdown, CSV, LaTeX), Figure 1 and learning curves beside the paper's.
+
+    Example: ``imitate report --readme README.md``
+    """
     from imitate.report.verdict import write_readme_block
     from imitate.report.writer import write_report
 

@@ -165,3 +165,31 @@ def test_version_short_help_and_names_in_any_case(tmp_path):
     assert "halfcheetah" in result.output and "cartpole" in result.output
     typo = runner.invoke(app, ["evaluate", "halfcheeta", "--results", str(tmp_path)])
     assert typo.exit_code == 1 and "did you mean 'halfcheetah'?" in typo.output
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (["run", "gail", "cartpole"], "error: Missing option '--trajectories'. (see `"),
+    (["run", "gail", "cartpole", "--trajectories", "x"],
+     "error: Invalid value for '--trajectories'"),
+    (["nosuch"], "error: No such command 'nosuch'."),
+])  # fmt: skip
+def test_a_usage_error_is_one_line_too(args, message):
+    import subprocess
+    import sys
+
+    proc = subprocess.run([sys.executable, "-m", "imitate", *args], capture_output=True,
+                          text=True, timeout=60)  # fmt: skip
+    assert proc.returncode == 2
+    assert proc.stderr.startswith(message) and len(proc.stderr.strip().splitlines()) == 1
+    assert "Traceback" not in proc.stderr and "╭" not in proc.stderr
+
+
+def test_every_command_has_an_example_and_readable_metavars():
+    import typer.main
+
+    group = typer.main.get_command(app)
+    for name, command in group.commands.items():
+        assert "Example:" in (command.help or ""), f"`imitate {name} --help` shows no example"
+        text = runner.invoke(app, [name, "--help"]).output
+        assert "<bool>  " not in text.split("--help")[0], f"`imitate {name}`: a flag shows <bool>"
+        assert "<list[str]>" not in text and "<path>" not in text, name
