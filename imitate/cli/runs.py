@@ -390,6 +390,10 @@ def report_cmd(
         raise ImitateError(
             f"results directory {results} does not exist: run `imitate run-all` first"
         )
+    if not any((results / d).is_dir() for d in ("runs", "experts", "data", runs)):
+        raise ImitateError(
+            f"{results} holds no experts, datasets or runs yet: run `imitate run-all` first"
+        )
     if readme is not None and not readme.is_file():
         raise ImitateError(f"--readme {readme}: no such file")
     info = write_report(results, out, runs)

@@ -208,7 +208,11 @@ def test_report_on_missing_directory(tmp_path):
     from imitate.cli.app import app
 
     r = CliRunner().invoke(app, ["report", "--results", str(tmp_path / "nope")])
-    assert r.exit_code == 1 and "does not exist" in r.output
+    assert r.exit_code == 1 and "does not exist" in r.output and "imitate run-all" in r.output
+    (tmp_path / "empty").mkdir()
+    r = CliRunner().invoke(app, ["report", "--results", str(tmp_path / "empty")])
+    assert r.exit_code == 1 and "holds no experts, datasets or runs yet" in r.output
+    assert "run `imitate run-all` first" in r.output and not (tmp_path / "empty/report").exists()
 
 
 def test_a_bad_bootstrap_resample_count_is_one_line_and_writes_nothing(tmp_path, monkeypatch):
