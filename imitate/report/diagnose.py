@@ -97,6 +97,23 @@ def _curves(p: pd.DataFrame, gain: float | None) -> list[str]:
     return out
 
 
+def _components(run: Path, results: Path, task: Task) -> list[str]:
+    """The run's reward terms beside its expert's (``imitate components``), where both exist."""
+    got = []
+    expert = results / "experts" / task.name / "components.json"
+    for who, path in (("this run", run / "components.json"), ("its expert", expert)):
+        try:
+            rec = json.loads(path.read_text())
+            terms = ", ".join(f"{k.removeprefix('reward_')} {sum(v) / len(v):,.0f}"
+                              for k, v in rec["terms"].items())  # fmt: skip
+            got.append(f"reward terms of {who} ({rec['episodes']} episodes): {terms}; "
+                       f"{100 * rec['outside_bounds']:.0f}% of action components outside the "
+                       f"bounds, mean |a| {rec['mean_abs_action']:.2f}")  # fmt: skip
+        except (OSError, ValueError, KeyError, TypeError, ZeroDivisionError):
+            continue
+    return got if len(got) == 2 else []
+
+
 def registry_config(task: Task, algo: str, lam: float) -> dict[str, Any]:
     """The settings a run of ``algo`` on ``task`` gets today (registry and SPEC.md defaults)."""
     from imitate.learn.bc import BCConfig
@@ -208,6 +225,7 @@ def diagnose(results: Path, task: Task, algo: str, k: int, lam: float = 0.0,
         except (OSError, ValueError, pd.errors.EmptyDataError):
             p = pd.DataFrame()
         lines += [f"  - {line}" for line in _curves(p, expert_gain(run / "progress.csv"))]
+        lines += [f"  - {line}" for line in _components(run, results, task)]
         diffs = config_differences(cfg, today)
         lines.append("  - configuration: " + ("as the registry gives today (SPEC.md)" if not diffs
                                               else "differs from the registry: "

@@ -210,3 +210,19 @@ def test_diagnose_all_bad_input_is_one_line(tmp_path):
     res = runner.invoke(app, ["diagnose", "--all", "--results", str(tmp_path),
                               "--out", str(tmp_path)])  # fmt: skip
     assert res.exit_code == 1 and "is a directory; give a file name" in res.output
+
+
+def test_diagnose_sets_a_runs_reward_terms_beside_its_experts(tmp_path):
+    from imitate.stages.components import write_components
+
+    results = _results(tmp_path)
+    rec = {"episodes": 2, "returns": [1.0, 3.0], "lengths": [9, 9], "outside_bounds": 0.5,
+           "mean_abs_action": 1.25, "terms": {"reward_forward": [4.0, 6.0],
+                                              "reward_ctrl": [-3.0, -3.0]}}  # fmt: skip
+    write_components(results / "runs/hopper/gail/trajs-4/seed-0", rec)
+    assert "reward terms of" not in diagnose(results, HOPPER, "gail", 4)  # no expert's yet
+    write_components(results / "experts/hopper", {**rec, "outside_bounds": 0.1})
+    text = diagnose(results, HOPPER, "gail", 4)
+    assert ("  - reward terms of this run (2 episodes): forward 5, ctrl -3; 50% of action "
+            "components outside the bounds, mean |a| 1.25") in text  # fmt: skip
+    assert "  - reward terms of its expert (2 episodes): forward 5, ctrl -3; 10% of" in text
