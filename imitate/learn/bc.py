@@ -1,4 +1,4 @@
-"""Behavioural cloning exactly as the paper ran it (SPEC.md section 6; Ho's ``imitation.py:9-67``).
+"""Behavioural cloning exactly as the paper ran it (protocol §6; Ho's ``imitation.py:9-67``).
 
 Negative log-likelihood of the expert actions under the policy (with its learned log-std for
 Gaussian policies), Adam at lr 1e-3, minibatches of 128 drawn with replacement from a random 70%
@@ -21,7 +21,7 @@ from imitate.learn.nets import Policy
 
 @dataclass(frozen=True, slots=True)
 class BCConfig:
-    """BC hyperparameters (SPEC.md section 6)."""
+    """BC hyperparameters (protocol §6)."""
 
     steps: int = 1001
     """Minibatch steps (classic 1001, Reacher 10001, MuJoCo 20001)."""
@@ -73,7 +73,7 @@ def train_bc(
     log: Callable[[dict[str, float]], None],
 ) -> Policy:
     """Train ``policy`` on expert pairs; returns the best-validation snapshot (a copy)."""
-    policy.obsnorm.update(obs)  # obs-norm from the expert data, once (SPEC.md section 2)
+    policy.obsnorm.update(obs)  # obs-norm from the expert data, once (protocol §2)
     tr, va = split(len(obs), cfg.train_frac, rng)
     obs_t = torch.as_tensor(obs, dtype=torch.float32)
     acts_t = torch.as_tensor(acts, dtype=torch.long if policy.discrete else torch.float32)

@@ -1,7 +1,7 @@
 """Cost learners: the one part of the TRPO loop that differs between experts, FEM, GTAL and GAIL.
 
 Internally we maximise a reward r = -c.  A learner gives the reward of each pair of a batch and
-updates itself on that batch after the policy step (the order of SPEC.md section 4; the protocol
+updates itself on that batch after the policy step (the order of protocol §4; the protocol
 is ``trpo.CostLearner``).  Ho's names map onto ours as ``ga -> gail``, ``l2ball -> fem``,
 ``simplex -> gtal``, ``bclone -> bc``.  Each built-in learner is made from a task and its demos
 as the registry (``algorithms``) asks: ``FEMCost(task, demos, seed)``, ``GTALCost(...)``,
@@ -32,7 +32,7 @@ class ExpertPairs(Protocol):
 
 
 class EnvReward:
-    """The true env reward: TRPO for the experts (SPEC.md section 8)."""
+    """The true env reward: TRPO for the experts (protocol §8)."""
 
     name = "env"
 
@@ -59,7 +59,7 @@ SQSCALE = 0.01  # FEM/GTAL squared-feature scale (Ho's ``sqscale``, imitation.py
 def gail_reward(
     logits_expert_is_high: torch.Tensor, favor_zero_expert_reward: bool
 ) -> torch.Tensor:
-    """Reward from discriminator logits s, with D_expert = sigmoid(s) (SPEC.md section 4).
+    """Reward from discriminator logits s, with D_expert = sigmoid(s) (protocol §4).
 
     Default (CartPole, Reacher, MuJoCo): r = -log(1 - D_expert) = softplus(s) >= 0, the paper's
     cost log D(s, a) with D = P(policy), negated.  ``favor_zero_expert_reward`` (MountainCar,
@@ -104,14 +104,14 @@ class GAILCost:
         lr: float = 0.01,
         ent_reg: float = 0.001,
     ):
-        """A zero-initialised 100-100 tanh discriminator; Adam at lr 0.01 (SPEC.md section 4)."""
+        """A zero-initialised 100-100 tanh discriminator; Adam at lr 0.01 (protocol §4)."""
         self.expert_obs, self.expert_acts = expert_obs, expert_acts
         self.discrete, self.favor_zero = discrete, favor_zero_expert_reward
         self.ent_reg = ent_reg
         # Discrete actions: obs in, one logit per action out; continuous: (obs, act) in.
         in_dim = obs_dim if discrete else obs_dim + act_dim
         self.inputnorm = Standardizer(in_dim)
-        # Ho's imitate_mj.py:221 first feeds the expert pairs to the input norm (SPEC.md 4);
+        # Ho's imitate_mj.py:221 first feeds the expert pairs to the input norm (protocol §4);
         # every update then adds the policy batch and the resampled expert batch.
         self.inputnorm.update(self._inputs(expert_obs, expert_acts))
         self.net = mlp(in_dim, hidden, act_dim if discrete else 1)
@@ -222,7 +222,7 @@ class LinearCost:
     [phi, -phi], the single basis feature at argmin(mu_pi - mu_E), reward phi_idx / D_phi.  Both
     shifted by the running bound, which starts at 0 and then takes every reward given so far:
     minus min(0, running minimum) (r >= 0), or minus max(0, running maximum) for
-    success-terminated tasks (r <= 0) (SPEC.md section 5; Ho's ``LinearReward``).
+    success-terminated tasks (r <= 0) (protocol §5; Ho's ``LinearReward``).
     """
 
     def __init__(self, kind: str, expert_obs: np.ndarray, expert_acts: np.ndarray, discrete: bool,

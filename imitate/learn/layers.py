@@ -1,6 +1,6 @@
 """The building blocks of every net: the running standardiser, MLPs and their curvature products.
 
-``mlp`` is Ho's ``FeedforwardNet`` of ``fc`` and ``nonlin`` layers (SPEC.md section 2): tanh
+``mlp`` is Ho's ``FeedforwardNet`` of ``fc`` and ``nonlin`` layers (protocol §2): tanh
 for everything imitate trains; the authors' HalfCheetah, Hopper and Walker experts use leaky
 ReLU (slope 0.01, ``policyopt/nn.py``), which ``import-expert`` rebuilds.  ``ObsMap`` modules
 turn today's observation into the one an imported expert was trained on.
@@ -22,7 +22,7 @@ NONLINS = ("tanh", "lrelu")
 class Standardizer(nn.Module):
     """Running count-weighted mean and mean-square; x -> (x - mean) / (std + 1e-6).
 
-    Ho's ``nn.Standardizer`` (SPEC.md section 2); until the first update it is the identity.
+    Ho's ``nn.Standardizer`` (protocol §2); until the first update it is the identity.
     """
 
     def __init__(self, dim: int):

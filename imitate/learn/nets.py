@@ -1,4 +1,4 @@
-"""Policies, the value network and the running standardiser (SPEC.md section 2).
+"""Policies, the value network and the running standardiser (protocol §2).
 
 Both policy kinds are ``obs -> Standardizer -> fc100-tanh-fc100-tanh -> zero-initialised
 linear``: a Gaussian with a state-independent log-std starting at 0, or a softmax.  A policy's

@@ -1,4 +1,4 @@
-"""TRPO exactly as the paper's code ran it (SPEC.md sections 2-3; Ho's ``policyopt/optim.py``).
+"""TRPO exactly as the paper's code ran it (protocol §2-3; Ho's ``policyopt/optim.py``).
 
 The pieces are pure functions with exact tests: ``gae``, ``discounted_returns``,
 ``conjugate_gradient``, ``fisher_vector_product`` and ``line_search``.  ``trust_region_step``
@@ -215,7 +215,7 @@ def train(
     log: Callable[[TrainState, dict[str, float]], None],
     length_hint: float = 0.0,
 ) -> TrainState:
-    """Run TRPO iterations ``state.iteration .. cfg.iterations - 1`` (SPEC.md section 4 order).
+    """Run TRPO iterations ``state.iteration .. cfg.iterations - 1`` (protocol §4 order).
 
     Each iteration: sample with the stochastic policy; reward from the current cost learner
     (+ causal-entropy bonus); GAE with the current V; TRPO step; update the policy's obs-norm;
@@ -226,7 +226,7 @@ def train(
     """
     policy, value, cost, horizon = state.policy, state.value, state.cost, sampler.task.horizon
     if state.iteration == 0 and policy.obsnorm.count.item() == 0:
-        # Experts: an extra batch only to initialise the obs-norm (SPEC.md section 8).
+        # Experts: an extra batch only to initialise the obs-norm (protocol §8).
         init = sampler.sample(policy.actor(), seed=(seed, 0), min_steps=cfg.batch_size)
         policy.obsnorm.update(init.obs)
         state.env_steps += init.num_steps
@@ -240,7 +240,7 @@ def train(
         if getattr(cost, "needs_log_prob", False):  # only for learners that ask (AIRL-style)
             batch = replace(batch, policy_logp=_log_prob(policy, batch))
         rewards = cost.reward(batch)
-        if cfg.causal_entropy > 0:  # bonus -lambda log pi(a|s), pre-update policy (SPEC 3)
+        if cfg.causal_entropy > 0:  # bonus -lambda log pi(a|s), pre-update policy (protocol §3)
             rewards = rewards - cfg.causal_entropy * _log_prob(policy, batch)
         values, last = bootstrap_values(batch, value, horizon, cfg)  # V is fixed until its fit
         adv, _ = advantages_and_targets(batch, rewards, values, last, cfg)
@@ -249,7 +249,7 @@ def train(
         row.update(trpo_step(policy, batch, adv, cfg, rng))
         policy.obsnorm.update(batch.obs)
         row.update(cost.update(batch, rng))
-        new_rewards = cost.reward(batch)  # V's targets omit the entropy bonus (SPEC 2)
+        new_rewards = cost.reward(batch)  # V's targets omit the entropy bonus (protocol §2)
         _, targets = advantages_and_targets(batch, new_rewards, values, last, cfg)
         row.update(fit_value(value, batch.obs, batch.time / horizon, targets, cfg, rng))
         state.env_steps += batch.num_steps

@@ -1,4 +1,4 @@
-"""The pure pieces of the paper's TRPO (SPEC.md sections 2-3; Ho's ``policyopt/optim.py``).
+"""The pure pieces of the paper's TRPO (protocol §2-3; Ho's ``policyopt/optim.py``).
 
 ``gae``, ``discounted_returns``, ``conjugate_gradient``, ``fisher_vector_product`` and
 ``line_search`` have exact tests; ``trust_region_step`` combines them for the policy (KL trust
@@ -144,7 +144,7 @@ def trust_region_step(
     damping: float,
     cfg: TRPOConfig,
 ) -> StepStats:
-    """One natural-gradient step on ``params`` maximising an objective (SPEC.md section 3).
+    """One natural-gradient step on ``params`` maximising an objective (protocol §3).
 
     ``evaluate`` returns (objective, constraint) at the current ``params`` from one forward pass.
     Solves (H + damping I) x = g by CG with H the Hessian of the constraint on a random

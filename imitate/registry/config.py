@@ -1,4 +1,4 @@
-"""Hyperparameters as frozen dataclasses, with the paper code's defaults (SPEC.md sections 2-3).
+"""Hyperparameters as frozen dataclasses, with the paper code's defaults (protocol §2-3).
 
 Nothing here is filled in at run time; derived quantities are properties.  The stages build a
 config from the task registry and record it, whole, in each run's ``config.json``.
@@ -15,14 +15,14 @@ from typing import Any
 
 @dataclass(frozen=True, slots=True)
 class TRPOConfig:
-    """TRPO with the paper's value-function trust region (SPEC.md sections 2, 3, 8)."""
+    """TRPO with the paper's value-function trust region (protocol §2, 3, 8)."""
 
     iterations: int = 301
     """Iterations 0..iterations-1 (Ho's ``--max_iter``)."""
     batch_size: int = 5000
     """Complete trajectories are sampled until at least this many pairs (``--min_total_sa``)."""
     hidden: tuple[int, ...] = (100, 100)
-    """Policy and value hidden layers, tanh (SPEC.md section 2)."""
+    """Policy and value hidden layers, tanh (protocol §2)."""
     gamma: float = 0.995
     """Discount (``--discount``; App. B)."""
     lam: float = 0.97
@@ -122,7 +122,7 @@ def split_sampler(trpo: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]
 
 @dataclass(frozen=True, slots=True)
 class GAILConfig:
-    """GAIL's discriminator (SPEC.md section 4; Ho's ``TransitionClassifier``)."""
+    """GAIL's discriminator (protocol §4; Ho's ``TransitionClassifier``)."""
 
     hidden: tuple[int, ...] = (100, 100)
     """Hidden layers, tanh (``--reward_hidden_spec``)."""

@@ -1,8 +1,8 @@
 """The task registry: every per-task setting of the paper's experiments, in one place.
 
-Values come from Ho & Ermon (2016), Appendix B (Tables 1-2; ``shared/seeds``), and from the
-authors' pipeline YAMLs as transcribed in ``SPEC.md`` (sections cited on each field). Deviations
-that modern Gymnasium forces on us are named in each task's ``notes``. This module imports nothing
+Values come from Ho & Ermon (2016), Appendix B (Tables 1-2), and from the authors' pipeline
+YAMLs as ``docs/protocol.md`` gives them (its § cited on each field). Deviations that modern
+Gymnasium forces on us are named in each task's ``notes``. This module imports nothing
 heavy, so the CLI, the report and the tests can read it instantly.
 """
 
@@ -33,7 +33,7 @@ class Task:
     paper_env_id: str
     """Gym id the paper ran (Table 1)."""
     horizon: int
-    """Episode cap: the paper's ``timestep_limit`` (SPEC.md section 1.1)."""
+    """Episode cap: the paper's ``timestep_limit`` (protocol §1.1)."""
     obs_dim: int
     """Observation dimension of ``env_id``."""
     paper_obs_dim: int
@@ -43,11 +43,11 @@ class Task:
     discrete: bool
     """Whether the action space is discrete."""
     subsample_every: int
-    """Keep every f-th expert pair (App. B; SPEC.md section 1.3)."""
+    """Keep every f-th expert pair (App. B; protocol §1.3)."""
     dataset_sizes: tuple[int, ...]
     """Numbers of expert trajectories in Table 3."""
     full_dataset_trajs: int
-    """Trajectories requested when sampling the dataset (SPEC.md section 1.2)."""
+    """Trajectories requested when sampling the dataset (protocol §1.2)."""
     steps_per_iter: int
     """State-action pairs per TRPO iteration for FEM, GTAL and GAIL (Table 2)."""
     imitation_iters: int
@@ -55,31 +55,31 @@ class Task:
     paper_iters: int
     """Training iterations as printed in Table 2."""
     bc_steps: int
-    """Behavioural-cloning minibatch steps (SPEC.md section 6)."""
+    """Behavioural-cloning minibatch steps (protocol §6)."""
     bc_eval_every: int
-    """BC validation and snapshot interval (SPEC.md section 6)."""
+    """BC validation and snapshot interval (protocol §6)."""
     seeds: int
     """Runs per Table 3 configuration (camera-ready App. B: 7 / 5 / 1)."""
     cuts_off_on_success: bool
-    """Episodes end on success (Ho's ``favor_zero_expert_reward``; SPEC.md section 1.1)."""
+    """Episodes end on success (Ho's ``favor_zero_expert_reward``; protocol §1.1)."""
     expert_iters: int
-    """TRPO iterations for the expert (SPEC.md section 8)."""
+    """TRPO iterations for the expert (protocol §8)."""
     expert_batch: int
-    """State-action pairs per expert TRPO iteration (SPEC.md section 8)."""
+    """State-action pairs per expert TRPO iteration (protocol §8)."""
     expert_hidden: tuple[int, ...]
-    """Expert policy and value hidden layers (SPEC.md section 8)."""
+    """Expert policy and value hidden layers (protocol §8)."""
     expert_lam: float
-    """Expert GAE lambda (SPEC.md section 8)."""
+    """Expert GAE lambda (protocol §8)."""
     expert_cg_damping: float
-    """Expert CG damping, policy and value (SPEC.md section 8)."""
+    """Expert CG damping, policy and value (protocol §8)."""
     paper_pairs: tuple[int, ...] = ()
-    """(s, a) pairs each dataset size gave the paper (SPEC.md section 1.3), for comparison."""
+    """(s, a) pairs each dataset size gave the paper (protocol §1.3), for comparison."""
     eval_trajs: int = 50
-    """Deterministic rollouts per evaluation (SPEC.md section 7)."""
+    """Deterministic rollouts per evaluation (protocol §7)."""
     sampling_workers: int = 4
     """W, the rollouts the paper's phase 0 ran at once (``sim_mp``: ``cpu_count() // 2``).
 
-    Inferred from the stored counts n + W - 1 of SPEC.md section 1.2: 53 for n = 50 (MuJoCo),
+    Inferred from the stored counts n + W - 1 of protocol §1.2: 53 for n = 50 (MuJoCo),
     21 for Reacher's 18, 243 for Humanoid's 240 give W = 4; classic control's 16 for 10, W = 7.
     """
     notes: tuple[str, ...] = field(default=())
@@ -99,7 +99,7 @@ class Task:
 _MUJOCO = {"Reacher", "HalfCheetah", "Hopper", "Walker2d", "Ant", "Humanoid"}
 
 # Shared blocks, so each number is written once.  Classic control: im_classic_pipeline.yaml;
-# classic experts: expert_policies/classic (SPEC.md section 8: 64-64 tanh, lambda .98,
+# classic experts: expert_policies/classic (protocol §8: 64-64 tanh, lambda .98,
 # damping .01, 101 iterations of 5000 pairs).
 _CLASSIC = dict(
     dataset_sizes=(1, 4, 7, 10),
@@ -115,15 +115,15 @@ _CLASSIC = dict(
     expert_hidden=(64, 64),
     expert_lam=0.98,
     expert_cg_damping=0.01,
-    sampling_workers=7,  # 16 stored for n = 10 (SPEC.md section 1.2)
+    sampling_workers=7,  # 16 stored for n = 10 (protocol §1.2)
 )
 _V5 = "Gymnasium v5 MuJoCo env instead of Gym v1 (mujoco-py is unavailable)"
 _LOCO_EXPERT = (
     "expert: 64-64 tanh, lambda .97, damping .1 (the paper's Ant/Reacher expert recipe) "
     "trained on the 1000-step task; the paper's Hopper/Walker/HalfCheetah experts were 1x50 "
-    "leaky-ReLU nets trained on v0-style 2000-step episodes (SPEC.md section 8)"
+    "leaky-ReLU nets trained on v0-style 2000-step episodes (protocol §8)"
 )
-# Locomotion: im_pipeline.yaml; Ant expert settings (log_Ant-v1_0.h5, SPEC.md section 8).
+# Locomotion: im_pipeline.yaml; Ant expert settings (log_Ant-v1_0.h5, protocol §8).
 _LOCO = dict(
     horizon=1000,
     discrete=False,
@@ -308,7 +308,7 @@ TASKS: dict[str, Task] = {
 ALGOS = tuple(n for n, spec in BUILTIN.items() if spec.in_paper)  # Ho's bclone, fem, simplex, ga
 ALGO_VERSIONS = {n: spec.version for n, spec in BUILTIN.items()}
 """The version of the code that shapes each algorithm's numbers (``algorithms.BUILTIN``)."""
-REACHER_LAMBDAS = (0.0, 1e-3, 1e-2)  # Table 3's Reacher block (SPEC.md section 4)
+REACHER_LAMBDAS = (0.0, 1e-3, 1e-2)  # Table 3's Reacher block (protocol §4)
 
 
 def table3_variants(task: str, algos: list[str] | tuple[str, ...]) -> list[tuple[str, float]]:

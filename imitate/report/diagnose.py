@@ -5,7 +5,7 @@ items the band rule names: the cell beside the paper's (band, scaled), the true 
 of the first k dataset trajectories the algorithm saw, and per run its evaluation rollouts (how
 many end early), budget curve, training-batch return and its gain over the last 100 iterations,
 policy entropy, discriminator accuracies (GAIL) and how its configuration differs from the one
-the registry gives today (SPEC.md).  Reads ``results`` only.
+the registry gives today (docs/protocol.md).  Reads ``results`` only.
 """
 
 from __future__ import annotations
@@ -115,7 +115,7 @@ def _components(run: Path, results: Path, task: Task) -> list[str]:
 
 
 def registry_config(task: Task, algo: str, lam: float) -> dict[str, Any]:
-    """The settings a run of ``algo`` on ``task`` gets today (registry and SPEC.md defaults)."""
+    """The settings a run of ``algo`` on ``task`` gets today (registry and protocol defaults)."""
     from imitate.learn.bc import BCConfig
     from imitate.registry.config import GAILConfig, to_dict
     from imitate.sim.samplers import sampler_config
@@ -227,7 +227,7 @@ def diagnose(results: Path, task: Task, algo: str, k: int, lam: float = 0.0,
         lines += [f"  - {line}" for line in _curves(p, expert_gain(run / "progress.csv"))]
         lines += [f"  - {line}" for line in _components(run, results, task)]
         diffs = config_differences(cfg, today)
-        lines.append("  - configuration: " + ("as the registry gives today (SPEC.md)" if not diffs
+        lines.append("  - configuration: " + ("as the registry gives today (protocol)" if not diffs
                                               else "differs from the registry: "
                                               + "; ".join(diffs)))  # fmt: skip
     lines.insert(

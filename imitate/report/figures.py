@@ -37,7 +37,7 @@ def table3_bounds(scale: dict[str, Any], task: str) -> tuple[float, float]:
 def scaled_points(runs: pd.DataFrame, bounds: tuple[float, float]) -> pd.DataFrame:
     """Per dataset size of ``runs`` (one task and method): scaled mean, std and run count.
 
-    The std is the population std across runs (ddof 0), the same spread as Table 3's ± (SPEC.md
+    The std is the population std across runs (ddof 0), the same spread as Table 3's ± (protocol
     section 7); one run has none (0).
     """
     s = pd.Series(to_unit(runs.mean_return.to_numpy(dtype=float), bounds), index=runs.index)

@@ -1,11 +1,11 @@
 """Studies beyond the paper, built from the same run files as the report (no torch).
 
 The ordering study: the paper's datasets store trajectories in the order they
-finished, so its first k favour episodes that ended early (SPEC.md section 1.2).  Acrobot and
+finished, so its first k favour episodes that ended early (protocol §1.2).  Acrobot and
 MountainCar, BC and GAIL at k = 1 and 4, on our default (finishing-order) datasets and on
 ``sample-data --order start`` datasets under ``results/ordering/``, side by side.
 
-The causal-entropy test: the paper's own test of its Reacher study (SPEC.md
+The causal-entropy test: the paper's own test of its Reacher study (docs/protocol.md
 section 4, paper section 6), a one-sided Wilcoxon rank-sum test of whether GAIL at a
 causal-entropy weight λ > 0 scores higher than at λ = 0, per dataset size, over the runs' means.
 """
@@ -113,7 +113,7 @@ def entropy_test(runs: pd.DataFrame, task: str = "reacher") -> pd.DataFrame:
     """Per dataset size and λ > 0: does GAIL at λ beat GAIL at λ = 0 (one-sided rank-sum)?
 
     One row per (size, λ) with runs at both weights; empty when there are none.  The paper
-    reports this test once: λ = 1e-3 beat λ = 0 at 4 trajectories, p < .05 (SPEC.md section 4).
+    reports this test once: λ = 1e-3 beat λ = 0 at 4 trajectories, p < .05 (protocol §4).
     """
     sel = runs[(runs.task == task) & (runs.algo == "gail")]
     lam = sel.causal_entropy.astype(float)
@@ -131,7 +131,7 @@ def entropy_test(runs: pd.DataFrame, task: str = "reacher") -> pd.DataFrame:
                 "runs (λ=0)": len(base),
                 "median (λ)": f"{np.median(got):.2f}", "median (λ=0)": f"{np.median(base):.2f}",
                 "rank sum W": f"{w:g}", "p (λ beats λ=0)": f"{p:.3f}",
-                # the paper reports only this one cell's test (SPEC.md section 4)
+                # the paper reports only this one cell's test (protocol §4)
                 "paper": "p < .05" if (k, weight) == (4, 1e-3) else "not reported",
             })  # fmt: skip
     return pd.DataFrame(rows)

@@ -258,7 +258,7 @@ def _table3_cell(runs: pd.DataFrame, task: str, k: int, algo: str, lam: float,
     ):
         flags.append("smaller budget")  # fmt: skip
     inside = bool(abs(means.mean() - paper_mean) <= band) if len(means) and band == band else None
-    # The ± is the population std across runs of the per-run means (SPEC.md section 7; the
+    # The ± is the population std across runs of the per-run means (protocol §7; the
     # camera-ready's 7 or 5 runs a cell). A cell of one run has no such spread, and "± 0.00" would
     # read as a perfectly repeatable cell; it shows that run's std over its evaluation rollouts
     # instead, marked "± over N rollouts" (not the same quantity as the paper's ±).

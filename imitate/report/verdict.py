@@ -50,6 +50,25 @@ def verdict_summary(t3: pd.DataFrame) -> str:
             f"({100 * inside / max(len(ran), 1):.0f}%) lie in the paper's band.")  # fmt: skip
 
 
+BLOCKS = {"classic control": ("cartpole", "acrobot", "mountaincar"),
+          "MuJoCo locomotion": ("halfcheetah", "hopper", "walker", "ant"),
+          "Humanoid": ("humanoid",), "Reacher": ("reacher",)}  # fmt: skip
+
+
+def band_counts(t3: pd.DataFrame) -> pd.DataFrame:
+    """Per block of the paper and algorithm: cells in the band / cells with runs / cells."""
+    rows = []
+    for block, tasks in BLOCKS.items():
+        cells = t3[t3.task.isin(tasks)]
+        row: dict[str, str] = {"block": block}
+        for algo in dict.fromkeys(cells.algo):
+            c = cells[cells.algo == algo]
+            ran = c[c.runs > 0]
+            row[algo.upper()] = f"{int(ran.within_band.astype(bool).sum())} / {len(ran)} / {len(c)}"
+        rows.append(row)
+    return pd.DataFrame(rows).fillna("—")
+
+
 def write_readme_block(readme: Path, block: str) -> None:
     """Replace what lies between the verdict markers of ``readme`` with ``block``."""
     from imitate.store.runs import ImitateError, atomic_write_bytes

@@ -1,4 +1,4 @@
-"""Stage 4: Tables 1-3 and Figure 1 of the paper, ours beside theirs (App. B; SPEC.md section 7).
+"""Stage 4: Tables 1-3 and Figure 1 of the paper, ours beside theirs (App. B; protocol §7).
 
 Reads files only (``config.json``, ``eval.json``, ``progress.csv``, ``table1.json``) and never
 imports torch, so it runs in seconds anywhere.  A Table 3 cell is, as in the camera-ready
@@ -37,7 +37,7 @@ from imitate.report.tables import (
     table3_wide,
     write_table,
 )
-from imitate.report.verdict import verdict_summary, verdict_table
+from imitate.report.verdict import band_counts, verdict_summary, verdict_table
 from imitate.store.runs import (
     atomic_write_bytes,
     git_revision,
@@ -139,6 +139,7 @@ def write_report(results: Path, out: Path | None = None, root: str = "runs") -> 
     ent = entropy_test(runs)
     md_far = _table_or_none(out, "outside_band", outside_band_table(t3), "None.")
     verdict = verdict_summary(t3) + "\n\n" + markdown_table(verdict_table(t3))
+    counts = markdown_table(band_counts(t3))
     atomic_write_bytes(out / "verdict.md", (verdict + "\n").encode())
     md_ent = write_table(out, "reacher_entropy_test", ent) if len(ent) else ""
     atomic_write_bytes(out / "runs.csv",
@@ -183,6 +184,10 @@ def write_report(results: Path, out: Path | None = None, root: str = "runs") -> 
         "",
         verdict,
         "",
+        "Per block and algorithm, Table 3's cells in the paper's band / with runs / in all:",
+        "",
+        counts,
+        "",
         "## Figure 1: scaled return against dataset size (solid: ours, x: the paper)",
         "",
         *[f"![{p.stem}]({p.name})" for p in figs if p.stem in ("figure1a", "figure1b")],
@@ -198,8 +203,8 @@ def write_report(results: Path, out: Path | None = None, root: str = "runs") -> 
         "",
         *(
             [
-                "The paper's test of the causal-entropy term (its section 6; SPEC.md section "
-                "4): a one-sided Wilcoxon rank-sum test over the runs' means of whether GAIL at "
+                "The paper's test of the causal-entropy term (its section 6; docs/protocol.md "
+                "§4): a one-sided Wilcoxon rank-sum test over the runs' means of whether GAIL at "
                 "λ scores higher than at λ = 0 (p exact over every split of the runs; ties at "
                 "their mean rank). The paper reports λ = 1e-3 beating λ = 0 at 4 trajectories, "
                 "p < .05:",
@@ -241,7 +246,7 @@ def write_report(results: Path, out: Path | None = None, root: str = "runs") -> 
                 "## Not in the paper: how much of the small-data cells the dataset order explains",
                 "",
                 "The paper's datasets store trajectories in the order they finished (a pool of W "
-                "rollouts, SPEC.md section 1.2), so its first k favour episodes that ended early. "
+                "rollouts, protocol §1.2), so its first k favour episodes that ended early. "
                 "'finish' cells are Table 3's (our datasets, sampled the same way); 'start' cells "
                 "train on `sample-data --order start` datasets (`results/ordering/`), where "
                 "trajectory i is the i-th episode started. 'first-k return' is the mean true "

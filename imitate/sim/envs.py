@@ -1,6 +1,6 @@
 """Environment construction: the Gymnasium env of each task, checked against the registry.
 
-The paper used no env wrappers (SPEC.md section 1.1): observations and rewards go to the models
+The paper used no env wrappers (protocol §1.1): observations and rewards go to the models
 raw.  The sampler steps the unwrapped env and enforces the task's episode cap itself, which skips
 Gymnasium's per-step wrapper and checker overhead; ``make_env`` returns the ordinary wrapped env
 (with the same cap) for users.

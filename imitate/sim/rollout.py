@@ -1,4 +1,4 @@
-"""Sampling complete trajectories from many environments stepped together (SPEC.md section 3).
+"""Sampling complete trajectories from many environments stepped together (protocol §3).
 
 One numpy policy forward serves every env at each step; per-env buffers are preallocated to the
 episode cap, so the hot loop makes no per-step Python objects beyond what ``env.step`` returns.
@@ -228,7 +228,7 @@ def sample_as_pool(
     task: Task, actor: Actor, seed: int | tuple[int, ...], n: int, workers: int,
     order: str = "finish", make_env: Callable[[Task], Any] = make_raw_env,
 ) -> Batch:  # fmt: skip
-    """Expert trajectories the way the paper's phase 0 sampled them (SPEC.md section 1.2).
+    """Expert trajectories the way the paper's phase 0 sampled them (protocol §1.2).
 
     Ho's ``sim_mp`` (``policyopt/__init__.py``) keeps ``workers`` rollouts going at once; a new
     one starts whenever one finishes until ``n`` have finished, then the pending ones finish

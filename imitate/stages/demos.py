@@ -1,4 +1,4 @@
-"""Stage 2: expert datasets, and the paper's subsampling (SPEC.md sections 1.2-1.3; App. B).
+"""Stage 2: expert datasets, and the paper's subsampling (protocol §1.2-1.3; App. B).
 
 ``sample_data`` rolls out the *stochastic* expert for N complete trajectories and stores them
 unsubsampled in ``results/data/TASK/demos.npz`` (numpy alone can read it), with ``meta.json``
@@ -38,7 +38,7 @@ from imitate.store.runs import (
 )
 
 ARRAYS = ("obs", "acts", "rewards", "lengths", "terminated", "truncated")
-RANDOM_EPISODES = 50  # print_env_randreturn.py (SPEC.md section 7)
+RANDOM_EPISODES = 50  # print_env_randreturn.py (protocol §7)
 SAMPLING_VERSION = 2
 """Version of the rule that makes a dataset, recorded in ``meta.json``; a dataset made by an
 older one is resampled by ``run-all``.  1: up to 16 episodes at once, exactly n stored.  2: the
@@ -172,7 +172,7 @@ def load_dataset(path: Path, task: Task) -> Dataset:
 
 
 def load_demos(results: Path, task: Task, k: int) -> Demos:
-    """The paper's expert pairs for dataset size ``k`` (SPEC.md section 1.3)."""
+    """The paper's expert pairs for dataset size ``k`` (protocol §1.3)."""
     data = load_dataset(data_dir(results, task.name) / "demos.npz", task)
     return subsample(data, k, task.subsample_every)
 
@@ -238,7 +238,7 @@ def sample_data(
         return old
     clean_stale_tmp(out)
     sampler = make_sampler(task, backend=backend)
-    # The stochastic expert (deterministic_expert: false, SPEC.md section 1.2).
+    # The stochastic expert (deterministic_expert: false, protocol §1.2).
     batch = sample_as_pool(task, policy.actor(deterministic=False), (seed, 0xDA7A), n, workers,
                            order)  # fmt: skip
     data = Dataset(
@@ -272,8 +272,8 @@ def sample_data(
         "obs_dim": task.obs_dim,
         "act_dim": task.act_dim,
         "discrete": task.discrete,
-        # Table 1's expert column is the statistics of the dataset's trajectories (SPEC 7).
-        # Over all n + W - 1 stored trajectories, as the paper's (SPEC.md section 7).
+        # Table 1's expert column is the statistics of the dataset's trajectories (protocol §7).
+        # Over all n + W - 1 stored trajectories, as the paper's (protocol §7).
         "expert": {"mean": meta["return_mean"], "std": meta["return_std"],
                    "trajectories": len(data.lengths)},
         "random": {"mean": float(rand.returns.mean()), "std": float(rand.returns.std()),

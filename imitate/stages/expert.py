@@ -1,4 +1,4 @@
-"""Stage 1: train an expert with TRPO on the true reward (paper App. B, Table 1; SPEC.md 8).
+"""Stage 1: train an expert with TRPO on the true reward (paper App. B, Table 1; protocol §8).
 
 ``train_expert`` writes ``results/experts/TASK/``: ``config.json`` first, ``progress.csv`` and
 ``timing.csv`` as it goes, ``checkpoint.pt`` after every iteration (so a killed run resumes where
@@ -63,7 +63,7 @@ def expert_config(
     batch_size: int | None = None,
     overrides: list[str] | None = None,
 ) -> TRPOConfig:
-    """The paper's expert TRPO settings for ``task`` (SPEC.md section 8), optionally changed."""
+    """The paper's expert TRPO settings for ``task`` (protocol §8), optionally changed."""
     cfg = TRPOConfig(
         iterations=task.expert_iters if iterations is None else iterations,
         batch_size=task.expert_batch if batch_size is None else batch_size,

@@ -1,4 +1,4 @@
-"""Stage 3: BC, FEM, GTAL and GAIL on the expert dataset (paper section 6; SPEC.md sections 4-7).
+"""Stage 3: BC, FEM, GTAL and GAIL on the expert dataset (paper section 6; protocol §4-7).
 
 FEM, GTAL and GAIL are one call of the expert's TRPO harness (``expert.run_trpo``) with a
 different cost learner; BC is ``bc.train_bc``.  Each run writes
@@ -69,7 +69,7 @@ def imitation_config(
     causal_entropy: float = 0.0,
     overrides: list[str] | None = None,
 ) -> TRPOConfig:
-    """The Table 2 budget and the imitation TRPO settings (100-100 tanh, SPEC.md sections 2-3)."""
+    """The Table 2 budget and the imitation TRPO settings (100-100 tanh, protocol §2-3)."""
     cfg = TRPOConfig(
         iterations=task.imitation_iters if iterations is None else iterations,
         batch_size=task.steps_per_iter if batch_size is None else batch_size,
@@ -142,7 +142,7 @@ def run(
         return _run_bc(out, task, demos, seed, config, bc, sampling, force, board)
     cfg = imitation_config(task, iterations, batch_size, causal_entropy, overrides)
     policy = make_policy(task.obs_dim, task.act_dim, task.discrete, cfg.hidden)
-    policy.obsnorm.update(demos.obs)  # --obsnorm_mode expertdata (SPEC.md section 2)
+    policy.obsnorm.update(demos.obs)  # --obsnorm_mode expertdata (protocol §2)
     if algo == "gail":  # its discriminator's settings, recorded whole
         config["gail"] = to_dict(GAILConfig())
     try:

@@ -115,6 +115,7 @@ def test_train_then_evaluate(tmp_path):
 def test_report_into_an_impossible_directory_is_one_line(tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("x")
+    (tmp_path / "runs").mkdir()  # something to report on, so that --out is what fails
     _fails(["report", "--results", str(tmp_path), "--out", str(blocker / "out")], "file")
 
 

@@ -138,6 +138,6 @@ def test_discriminator_input_norm_starts_from_the_expert_pairs(discrete):
     ex_acts = rng.integers(0, 2, 50) if discrete else rng.standard_normal((50, 2)) - 3
     cost = GAILCost(ex_obs, ex_acts, 3, 2, discrete, False)
     x = ex_obs if discrete else np.concatenate([ex_obs, ex_acts], axis=1)
-    assert cost.inputnorm.count.item() == 50  # SPEC.md section 4, imitate_mj.py:221
+    assert cost.inputnorm.count.item() == 50  # protocol §4, imitate_mj.py:221
     np.testing.assert_allclose(cost.inputnorm.mean.numpy(), x.mean(0), rtol=1e-12)
     np.testing.assert_allclose(cost.inputnorm.std.numpy(), x.std(0), rtol=1e-9)

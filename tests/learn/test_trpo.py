@@ -1,4 +1,4 @@
-"""Exact answers for the maths of TRPO (SPEC.md section 3)."""
+"""Exact answers for the maths of TRPO (protocol §3)."""
 
 import math
 

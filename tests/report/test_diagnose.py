@@ -84,7 +84,7 @@ def test_diagnose_gives_the_cell_the_runs_and_their_curves_exactly(tmp_path):
     assert f"last 100 iterations {100 * 1000 / 1005:+.1f}%" in text
     assert "policy entropy: 4.00 -> 0.00" in text
     assert "discriminator accuracy from iteration 25: expert 0.56-1.00, policy 0.70-0.88" in text
-    assert text.count("configuration: as the registry gives today (SPEC.md)") == 2  # seeds 0, 2
+    assert text.count("configuration: as the registry gives today (protocol)") == 2  # seeds 0, 2
     assert "configuration: differs from the registry: trpo.max_kl: 0.02 (registry 0.01)" in text
     assert "- seed-2 [STALE: older algorithm]" in text and "- seed-3: not finished" in text
 
@@ -141,7 +141,7 @@ def test_diagnose_a_bc_cell_shows_its_validation_curve(tmp_path):
     assert "0 reach 1000 steps, 2 end early (lengths 90-150, returns 400.0 to 600.0)" in text
     assert ("BC validation score: -9.000 (step 0) -> best -1.500 at step 1000 of 2000; train "
             "NLL -2.000 at the end") in text  # fmt: skip
-    assert "configuration: as the registry gives today (SPEC.md)" in text
+    assert "configuration: as the registry gives today (protocol)" in text
 
 
 def test_diagnose_names_a_missing_or_corrupt_dataset_and_still_reports_the_runs(tmp_path):

@@ -55,3 +55,12 @@ def test_the_readmes_verdict_is_the_committed_reports():
     if not committed.exists():
         pytest.skip("no committed report")
     assert block.startswith(committed.read_text().strip())
+
+
+def test_band_counts_per_block_and_algorithm():
+    from imitate.report.verdict import band_counts
+
+    counts = band_counts(_t3()).set_index("block")
+    assert counts.loc["classic control", "BC"] == "0 / 1 / 2"  # one run, outside; one not run
+    assert counts.loc["classic control", "GAIL"] == "3 / 3 / 3"
+    assert counts.loc["Humanoid", "GAIL"] == "—"

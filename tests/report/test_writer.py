@@ -64,7 +64,7 @@ def _run(results: Path, task, algo, k, seed, returns, lam=0.0, iterations=301, b
 
 
 def test_table3_cells_by_hand(tmp_path):
-    # SPEC.md section 7: Acrobot BC, 1 trajectory, per-run means -> -130.60 +/- 36.10.
+    # protocol §7: Acrobot BC, 1 trajectory, per-run means -> -130.60 +/- 36.10.
     means = [-91.26, -148.49, -200.00, -84.43, -142.08, -117.26, -130.68]
     for s, m in enumerate(means):
         _run(tmp_path, "acrobot", "bc", 1, s, [m - 1.0, m + 1.0], iterations=1001)
@@ -76,7 +76,7 @@ def test_table3_cells_by_hand(tmp_path):
     assert acro["runs"] == 7 and acro["flags"] == ""
     # band: max(2 x 36.10, 5% of the paper's expert - random = 0.05 x 124.75)
     assert acro["band"] == pytest.approx(72.2) and acro["within_band"]
-    # per-run means are the 2-decimal values of SPEC.md, so the std agrees to 0.01
+    # per-run means are the 2-decimal values of docs/protocol.md, so the std agrees to 0.01
     assert round(acro["mean"], 2) == -130.60 and acro["std"] == pytest.approx(36.10, abs=0.01)
     one = t3.loc[("cartpole", "gail", 4)]
     # one run: the ± is its std over its rollouts (population), as the paper's one-policy cells

@@ -39,7 +39,7 @@ def _hand_dataset(lengths, obs_dim=1, task="cartpole"):
 
 
 def test_offsets_are_hos_randomstate_stream():
-    # SPEC.md section 1.3: for f = 20 the first offsets are 12, 15, 0, 3, 3, 7, 9, 19, 18, 4, 6.
+    # protocol §1.3: for f = 20 the first offsets are 12, 15, 0, 3, 3, 7, 9, 19, 18, 4, 6.
     np.testing.assert_array_equal(subsample_offsets(11, 20), [12, 15, 0, 3, 3, 7, 9, 19, 18, 4, 6])
     assert list(subsample_offsets(4, 20)) == [12, 15, 0, 3]  # same prefix for every k
 
@@ -171,7 +171,7 @@ def test_same_pairs_for_any_run_seed_and_repeated_loads(cartpole_results):
 
 
 def test_too_many_trajectories(cartpole_results):
-    # 10 requested from a pool of W = 7: 16 stored, as the paper's (SPEC.md section 1.2)
+    # 10 requested from a pool of W = 7: 16 stored, as the paper's (protocol §1.2)
     with pytest.raises(ImitateError, match="holds 16 trajectories; 17 requested"):
         load_demos(cartpole_results, TASKS["cartpole"], 17)
 
