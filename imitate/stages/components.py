@@ -6,9 +6,9 @@ fast while pushing its actions far past their bounds pays a large control cost. 
 scores a policy through Gymnasium's own ``env.step`` and sums, per episode, every ``reward_*``
 term of its ``info`` (``reward_forward``, ``reward_ctrl``, ``reward_contact``,
 ``reward_survive``), and records the share of action components outside the action bounds and
-the mean |action|.  ``imitate components`` writes it as ``components.json`` beside a run's
-``eval.json`` (or an expert's), and the report sets the locomotion GAIL cells beside their
-expert's.
+the mean |action|.  Every finished MuJoCo imitation run writes it as ``components.json``
+beside its ``eval.json`` (5 deterministic episodes); ``imitate components`` writes it for an
+expert or an older run.  The report sets the locomotion GAIL cells beside their expert's.
 """
 
 from __future__ import annotations

@@ -102,7 +102,8 @@ def evaluation(returns: np.ndarray, lengths: np.ndarray, **extra: Any) -> dict[s
     }
 
 
-RUN_FILES = ("eval.json", "checkpoint.pt", "policy.pt", "progress.csv", "timing.csv", "wall.json")
+RUN_FILES = ("eval.json", "checkpoint.pt", "policy.pt", "progress.csv", "timing.csv", "wall.json",
+             "components.json")  # fmt: skip
 BUDGET_EVAL_EVERY = 25
 """Iterations between the budget-curve evaluations of a TRPO imitation run."""
 BUDGET_EVAL_EPISODES = 10

@@ -168,6 +168,8 @@ def run(
                           budget_every=BUDGET_EVAL_EVERY, stop=stop, keep_checkpoint=False,
                           tensorboard=board)  # fmt: skip
         (out / "failed.json").unlink(missing_ok=True)
+        if not record.get("reused"):
+            _record_components(out, task, state.policy, seed)
         return record
     except BadReward as e:  # under `run` as under `run-all`: failed.json, no eval.json
         write_json(out / "failed.json", {"error": str(e), "traceback": traceback.format_exc()})
@@ -238,5 +240,21 @@ def _run_bc(out: Path, task: Task, demos: Demos, seed: int, config: dict[str, An
         ev = evaluate(sampler, best.actor(deterministic=True), task.eval_trajs, seed)
         write_json(out / "wall.json", {"train_s": time.perf_counter() - t0, "env_steps": 0})
         record = evaluation(ev.returns, ev.lengths, deterministic=True, seed=seed, env_steps=0)
+        _record_components(out, task, best, seed)
         write_json(out / "eval.json", record)
         return record
+
+
+COMPONENT_EPISODES = 5
+"""Episodes of every finished MuJoCo run's ``components.json`` (its reward terms)."""
+
+
+def _record_components(out: Path, task: Task, policy: Any, seed: int) -> None:
+    """The run's reward terms and action statistics (``stages.components``), MuJoCo tasks only.
+
+    Informational: its own env and RNG, so no number of the run changes.
+    """
+    if task.is_mujoco:
+        from imitate.stages.components import components, write_components
+
+        write_components(out, components(task, policy, COMPONENT_EPISODES, seed, True))

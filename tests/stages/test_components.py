@@ -71,3 +71,15 @@ def test_components_bad_input_is_one_line(tmp_path, args, message):
 
     result = CliRunner().invoke(app, [*args, "--results", str(tmp_path)])
     assert result.exit_code == 1 and message in result.output and "Traceback" not in result.output
+
+
+@pytest.mark.mujoco
+def test_every_finished_mujoco_run_records_its_components(tmp_path):
+    from imitate.stages.imitation import COMPONENT_EPISODES, _record_components
+
+    _record_components(tmp_path / "hopper", TASKS["hopper"], Constant(0.1, 3), 0)
+    rec = json.loads((tmp_path / "hopper/components.json").read_text())
+    assert rec["episodes"] == COMPONENT_EPISODES and rec["deterministic"]
+    assert "git_revision" in rec and "reward_forward" in rec["terms"]
+    _record_components(tmp_path / "cartpole", TASKS["cartpole"], Constant(0, 1), 0)
+    assert not (tmp_path / "cartpole").exists()  # classic control: no reward terms
