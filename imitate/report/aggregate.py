@@ -1,7 +1,7 @@
 """Reliable aggregates over tasks with ``rliable`` (Agarwal et al., NeurIPS 2021).
 
-A run's score is its mean return scaled by Table 1: (return - our random) / (paper expert - our
-random), so 0 is the random policy and 1 the paper's expert.  Per block (classic control;
+A run's score is its mean return on Table 3's scale: (return - our random) / (paper expert -
+paper random), so 0 is the random policy and 1 the paper's expert.  Per block (classic control;
 MuJoCo), algorithm and dataset-size level (the smallest, 2nd, 3rd and largest size of each
 task; a task with three sizes has no 3rd), the scores form a runs x tasks matrix, and
 ``rliable`` gives the mean, median, IQM and optimality gap with stratified-bootstrap 95%
@@ -53,7 +53,7 @@ def level(sizes: tuple[int, ...], k: int) -> str:
 
 def scores(runs: pd.DataFrame, bounds: dict[str, tuple[float, float]],
            sizes: dict[str, tuple[int, ...]]) -> pd.DataFrame:  # fmt: skip
-    """Per run: block, level and scaled score.  ``bounds``: task -> (our random, paper expert).
+    """Per run: block, level and scaled score.  ``bounds``: task -> (score 0, score 1) returns.
 
     Table 3's variants only: Reacher's GAIL enters at lambda = 0.
     """

@@ -65,7 +65,9 @@ def _aggregates(runs: pd.DataFrame, t1: pd.DataFrame, out: Path) -> tuple[str, l
         return "Not computed: `pip install 'imitate[stats]'` installs rliable.", []
     p = paper_results()
     p = p[p.source == "Table 1"].set_index(["task", "algo"])["mean"]
-    bounds = {r.task: (float(r.random_mean), float(p[(r.task, "expert")]))
+    # Table 3's scale: (return - our random) / (paper expert - paper random), as every figure
+    bounds = {r.task: (float(r.random_mean), float(r.random_mean + p[(r.task, "expert")]
+                                                    - p[(r.task, "random")]))
               for r in t1.itertuples() if not np.isnan(r.random_mean)}  # fmt: skip
     sc = aggregate.scores(runs, bounds, {n: t.dataset_sizes for n, t in TASKS.items()})
     if not len(sc):
@@ -180,7 +182,8 @@ def write_report(results: Path, out: Path | None = None, root: str = "runs") -> 
         "",
         "## The verdict: the paper's headline, GAIL against BC at the end sizes",
         "",
-        "Scaled: 0 is the paper's random policy, 1 its expert (Table 1). [n]: runs.",
+        "Scaled as Table 3: (return - random) / (the paper's expert - the paper's random), ours "
+        "from our random policy, the paper's from its own (Table 1). [n]: runs.",
         "",
         verdict,
         "",
@@ -268,8 +271,8 @@ def write_report(results: Path, out: Path | None = None, root: str = "runs") -> 
         "",
         "## Aggregates over tasks, with 95% stratified-bootstrap intervals (rliable)",
         "",
-        "Each run's score is (return - our random) / (paper expert - our random). Mean, "
-        "median, interquartile mean and optimality gap over runs x tasks, per block and "
+        "Each run's score is Table 3's, (return - our random) / (paper expert - paper random). "
+        "Mean, median, interquartile mean and optimality gap over runs x tasks, per block and "
         "dataset-size level, and the probability that GAIL improves on each other algorithm "
         "(`aggregate.md`, `aggregate.png`).",
         "",
