@@ -140,3 +140,19 @@ def test_a_corrupt_snapshot_is_one_line(tmp_path):
     bad.write_bytes(b"not hdf5")
     with pytest.raises(ImitateError, match="not a readable authors' snapshot"):
         read_snapshot(bad, "iter0000100")
+
+
+def test_run_all_on_the_authors_experts_keeps_its_own_tree(tmp_path):
+    result = runner.invoke(app, ["run-all", "--experts", "authors", "--tasks", "cartpole",
+                                 "--algos", "bc", "--preset", "smoke", "--jobs", "1",
+                                 "--no-report", "--results", str(tmp_path)])  # fmt: skip
+    assert result.exit_code == 0, result.output
+    root = tmp_path / "authors"
+    assert json.loads((root / "experts/cartpole/config.json").read_text())["source"] == "authors"
+    meta = json.loads((root / "data/cartpole/meta.json").read_text())
+    assert meta["expert"].endswith("authors/experts/cartpole/policy.pt")
+    assert (root / "runs-smoke/cartpole/bc/trajs-10/seed-0/eval.json").is_file()
+    assert not (tmp_path / "experts").exists() and not (tmp_path / "runs-smoke").exists()
+    refused = runner.invoke(app, ["run-all", "--experts", "authors", "--tasks", "cartpole,humanoid",
+                                  "--preset", "smoke", "--results", str(tmp_path)])  # fmt: skip
+    assert refused.exit_code == 1 and "no authors' expert for humanoid" in refused.output
