@@ -88,13 +88,18 @@ def numpy_mlp(
     mapped = obs_map.numpy if obs_map is not None else None
 
     def forward(obs: np.ndarray) -> np.ndarray:
+        # in place where a result is fresh: the same float32 operations, fewer allocations
         x = obs.astype(np.float32)
-        h = ((mapped(x) if mapped is not None else x) - shift) * scale
+        h = np.subtract(mapped(x) if mapped is not None else x, shift)
+        h *= scale
         for w, b in weights[:-1]:
-            z = h @ w + b
-            h = np.where(z > 0, z, np.float32(LRELU_SLOPE) * z) if leaky else np.tanh(z)
+            z = h @ w
+            z += b
+            h = np.where(z > 0, z, np.float32(LRELU_SLOPE) * z) if leaky else np.tanh(z, out=z)
         w, b = weights[-1]
-        return h @ w + b
+        z = h @ w
+        z += b
+        return z
 
     return forward
 

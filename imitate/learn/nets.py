@@ -122,7 +122,11 @@ class GaussianPolicy(_Trunk):
             mean = forward(obs).astype(np.float64)
             if deterministic:
                 return mean
-            return mean + std * rng.standard_normal(mean.shape)
+            # mean + std * noise, in place (IEEE products and sums commute exactly)
+            noise = rng.standard_normal(mean.shape)
+            noise *= std
+            noise += mean
+            return noise
 
         return act
 

@@ -2,7 +2,7 @@
 
 On the lighter MuJoCo tasks Gymnasium's ``step`` spends about as long in Python (bodies looked
 up by name, the healthy check made twice, a state vector built for it, the info dict) as MuJoCo
-spends simulating (``benchmarks/fast_step.py``).  ``fast_step(env)`` returns a function that
+spends simulating (``benchmarks/physics.py``).  ``fast_step(env)`` returns a function that
 does the same arithmetic, in the same order, on the same MuJoCo data, and returns only what the
 sampler keeps: the observation, the reward and ``terminated``.  It reads every setting (reward
 weights, ranges, observation flags) from the env itself.

@@ -19,6 +19,7 @@ import numpy as np
 
 from imitate.registry.tasks import Task
 from imitate.sim.actor import Actor
+from imitate.sim.batch_step import batch_step, collect, pending_steps
 from imitate.sim.envs import action_bounds, make_raw_env
 from imitate.sim.fast_step import fast_step
 
@@ -96,16 +97,18 @@ class SamplerProtocol(Protocol):
 class Sampler:
     """``num_envs`` unwrapped envs of one task, stepped in lockstep; the cap is enforced here."""
 
-    def __init__(self, task: Task, num_envs: int = 16, fast: bool = True):
+    def __init__(self, task: Task, num_envs: int = 16, fast: bool | str = True):
         """Build the envs (checked against the registry's spaces).
 
-        ``fast``: step the MuJoCo envs with ``fast_step`` where it exists (the same numbers,
-        byte for byte, in less time); False calls ``env.step`` always (the benchmark's baseline).
+        ``fast``: step the MuJoCo envs all at once with ``batch_step``, or one by one with
+        ``fast_step``, where they exist (the same numbers, byte for byte, in less time);
+        ``"single"``: ``fast_step`` only; False: ``env.step`` always (the benchmark's rows).
         """
         self.task = task
         self.envs = [make_raw_env(task) for _ in range(num_envs)]
         self.bounds = action_bounds(self.envs[0])
         self.fast_steps = [fast_step(env) if fast else None for env in self.envs]
+        self.batch_step = batch_step(self.envs) if fast is True else None
 
     def random_actor(self) -> Actor:
         """Uniform random actions, the paper's random policy (``print_env_randreturn.py``)."""
@@ -136,8 +139,16 @@ class Sampler:
         """
         if (min_steps is None) == (episodes is None):
             raise ValueError("give exactly one of min_steps and episodes")
-        seq = np.random.SeedSequence(list(np.atleast_1d(seed)))
-        return self._collect(actor, seq, min_steps, episodes, length_hint)
+
+        def seq() -> np.random.SeedSequence:  # a fresh one each time: spawning changes it
+            return np.random.SeedSequence(list(np.atleast_1d(seed)))
+
+        step = getattr(self, "batch_step", None)  # EnvPool's sampler has none
+        if step is not None and type(self)._collect is Sampler._collect:
+            parts = collect(step, self.envs, self.task, actor, seq(), min_steps, episodes)
+            if parts is not None:  # None: the actor's actions are not float64 rows
+                return _assemble(*parts)
+        return self._collect(actor, seq(), min_steps, episodes, length_hint)
 
     def _collect(self, actor: Actor, seq: np.random.SeedSequence, min_steps: int | None,
                  episodes: int | None, length_hint: float | None) -> Batch:  # fmt: skip
@@ -168,9 +179,9 @@ class Sampler:
                 return started < episodes
             # Project what the running episodes will still add (at the mean finished length),
             # so the batch overshoots ``min_steps`` by about one episode, not one per env.
-            mean_len = done_len[0] / done_len[1] if done_len[1] else horizon
-            pending = np.maximum(mean_len - np.array(t, np.int64)[active], 1.0).sum()
-            return steps + pending < min_steps
+            return (
+                steps + pending_steps(done_len, np.array(t, np.int64)[active], horizon) < min_steps
+            )
 
         def start(i: int, first: bool) -> None:
             nonlocal started
@@ -208,16 +219,25 @@ class Sampler:
                     done_len[1] += 1
                     if want_more():
                         start(i, first=False)
-        lengths = np.array([o[1] for o in out], np.int64)
-        return Batch(
-            obs=np.concatenate([p[0] for p in pieces]),
-            acts=np.concatenate([p[1] for p in pieces]),
-            rewards=np.concatenate([p[2] for p in pieces]),
-            time=np.concatenate([np.arange(n) for n in lengths]).astype(np.int64),
-            lengths=lengths,
-            terminated=np.array([o[2] for o in out], bool),
-            final_obs=np.stack([o[3] for o in out]).astype(np.float32),
-        )
+        return _assemble(pieces, out)
+
+
+def _assemble(pieces: list[tuple[np.ndarray, np.ndarray, np.ndarray]],
+              out: list[tuple[int, int, bool, np.ndarray]]) -> Batch:  # fmt: skip
+    """One batch of the finished trajectories, in the order they finished.
+
+    ``pieces``: each one's (obs, acts, rewards); ``out``: (env, length, terminated, final obs).
+    """
+    lengths = np.array([o[1] for o in out], np.int64)
+    return Batch(
+        obs=np.concatenate([p[0] for p in pieces]),
+        acts=np.concatenate([p[1] for p in pieces]),
+        rewards=np.concatenate([p[2] for p in pieces]),
+        time=np.concatenate([np.arange(n) for n in lengths]).astype(np.int64),
+        lengths=lengths,
+        terminated=np.array([o[2] for o in out], bool),
+        final_obs=np.stack([o[3] for o in out]).astype(np.float32),
+    )
 
 
 ORDERS = ("finish", "start")
