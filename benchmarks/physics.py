@@ -21,7 +21,6 @@ ceiling the sampler's rate is compared with.  Prints median env steps per second
 from __future__ import annotations
 
 import argparse
-import platform
 import statistics
 import time
 from pathlib import Path
@@ -29,12 +28,13 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import torch
+from benchtable import write_table
 
 from imitate.registry.tasks import get_task
 from imitate.sim.envs import make_raw_env
 from imitate.sim.rollout import Batch, Sampler
 from imitate.stages.harness import load_policy
-from imitate.store.runs import atomic_write_bytes, cpu_model, git_revision, package_versions
+from imitate.store.runs import git_revision, package_versions
 
 FIELDS = ("obs", "acts", "rewards", "time", "lengths", "terminated", "final_obs")
 SIDES = ("env.step", "fast_step", "default")
@@ -71,6 +71,7 @@ def replay_physics(sampler: Sampler, batch: Batch, seed: tuple[int, int]) -> tup
                 step(model, data, n)
             seconds += time.perf_counter() - t0
             steps += m
+            mujoco.mj_rnePostConstraint(model, data)  # untimed: Ant's and Humanoid's obs read it
             if np.asarray(env._get_obs(), np.float32).tobytes() != batch.final_obs[k].tobytes():
                 raise RuntimeError(f"trajectory {k} replayed to another state")
             obs, _ = env.reset()
@@ -102,17 +103,20 @@ def main() -> None:
         rates: dict[str, list[float]] = {k: [] for k in (*SIDES, "raw")}
         identical = True
         for rep in range(args.repeats + 1):  # the first repeat warms up and is not counted
-            out = {}
-            for label, sampler in samplers.items():
+            out: dict[str, Batch] = {}
+            # the order turns each repeat so that no side always follows the same one (the
+            # machine's load drifts within seconds); raw physics replays the default's batch
+            for label in SIDES[rep % 3 :] + SIDES[: rep % 3]:
                 t0 = time.perf_counter()
-                out[label] = sampler.sample(actor, seed=(rep, 5), min_steps=args.steps)
+                out[label] = samplers[label].sample(actor, seed=(rep, 5), min_steps=args.steps)
                 if rep:
                     rates[label].append(out[label].num_steps / (time.perf_counter() - t0))
+                if label == "default":
+                    seconds, steps = replay_physics(samplers[label], out[label], (rep, 5))
+                    if rep:
+                        rates["raw"].append(steps / seconds)
             identical &= _same(out["env.step"], out["fast_step"])
             identical &= _same(out["env.step"], out["default"])
-            seconds, steps = replay_physics(samplers["default"], out["default"], (rep, 5))
-            if rep:
-                rates["raw"].append(steps / seconds)
         med = {k: statistics.median(v) for k, v in rates.items()}
         spread = {k: (min(v) / med[k], max(v) / med[k]) for k, v in rates.items()}
         best = med["default"]
@@ -123,22 +127,17 @@ def main() -> None:
             + f" | {best / med['raw']:.2f} | {'yes' if identical else 'NO'} |"
         )
         print(rows[-1], flush=True)
-    text = "\n".join([
-        "# Sampling against raw physics (env steps per second, one core)", "",
+    write_table(args.out, "Sampling against raw physics (env steps per second, one core)", [
         f"Command: `python benchmarks/physics.py --tasks {args.tasks} --steps {args.steps} "
         f"--repeats {args.repeats}`; medians of {args.repeats} repeats, the samplers "
         "alternated in one process, raw physics replayed from each repeat's batch "
-        "(its min-max over the median in brackets).",
-        f"Machine: {cpu_model() or 'unknown CPU'}, {platform.platform()}.",
-        f"Versions: {versions}; git revision {revision}.",
+        "(its min-max over the median in brackets), the order of the samplers turning "
+        "each repeat.",
         "Policy: each task's committed expert, 16 envs. Raw physics: the same trajectories' "
         "`ctrl` and `mj_step(model, data, frame_skip)` in a plain loop. The sampler's default "
-        "is `batch_step` where a task has it, otherwise `fast_step`.", "",
-        "| task | raw physics | env.step | fast_step | batch_step | default / raw | "
-        "batches byte-identical |",
-        "|---|---|---|---|---|---|---|", *rows, ""])  # fmt: skip
-    atomic_write_bytes(args.out, text.encode())
-    print(f"-> {args.out}")
+        "is `batch_step` where a task has it, otherwise `fast_step`."], versions, revision,
+        ["task", "raw physics", "env.step", "fast_step", "batch_step", "default / raw",
+         "batches byte-identical"], rows)  # fmt: skip
 
 
 if __name__ == "__main__":

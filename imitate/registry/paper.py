@@ -40,39 +40,55 @@ def paper_cells() -> pd.DataFrame:
     return paper
 
 
-def scalers(t1: pd.DataFrame, paper: pd.DataFrame) -> dict[str, dict[str, tuple[float, float]]]:
-    """Per task: (random, expert) means, ours and the paper's, for Figure 1's scaling."""
-    p = paper[paper.source == "Table 1"].set_index(["task", "algo"])["mean"]
-    out: dict[str, dict[str, tuple[float, float]]] = {"ours": {}, "paper": {}}
-    for r in t1.itertuples():
-        out["paper"][r.task] = (float(p[(r.task, "random")]), float(p[(r.task, "expert")]))
-        if not np.isnan(r.random_mean):
-            out["ours"][r.task] = (float(r.random_mean), float(r.expert_mean))
+def table3_scale(t1: pd.DataFrame) -> dict[str, tuple[float, float]]:
+    """Task -> (zero, span) of Table 3's scale: (return - zero) / span (protocol §7).
+
+    ``zero`` is our random policy's mean (``t1``'s ``random_mean``), or the paper's where we
+    have not scored one; ``span`` is the paper's expert minus the paper's random (Table 1).  The
+    band rule, Figure 1, the budget curves and the aggregates all scale with this one rule.
+    """
+    p = paper_results()
+    p = p[p.source == "Table 1"].set_index(["task", "algo"])["mean"]
+    ours = t1.set_index("task")["random_mean"]
+    out = {}
+    for task in TASKS:
+        if (task, "random") not in p.index:
+            continue
+        p_random = float(p[(task, "random")])
+        zero = float(ours[task]) if task in ours.index and not np.isnan(ours[task]) else p_random
+        out[task] = (zero, float(p[(task, "expert")]) - p_random)
     return out
 
 
-def budget_bounds(t1: pd.DataFrame) -> dict[str, tuple[float, float, float]]:
-    """MuJoCo task -> (our random, paper random, paper expert), for the budget curves."""
+def paper_scale(task: str) -> tuple[float, float]:
+    """(zero, span) that puts the paper's own numbers on Table 3's scale: its random at 0."""
     p = paper_results()
     p = p[p.source == "Table 1"].set_index(["task", "algo"])["mean"]
-    return {r.task: (float(r.random_mean), float(p[(r.task, "random")]),
-                     float(p[(r.task, "expert")]))
-            for r in t1.itertuples()
-            if TASKS[r.task].is_mujoco and not np.isnan(r.random_mean)}  # fmt: skip
+    p_random = float(p[(task, "random")])
+    return p_random, float(p[(task, "expert")]) - p_random
+
+
+def to_table3(x: np.ndarray | float, scale: tuple[float, float]) -> np.ndarray:
+    """Returns on Table 3's scale: (x - zero) / span."""
+    zero, span = scale
+    return (np.asarray(x, dtype=float) - zero) / span
+
+
+def budget_bounds(t1: pd.DataFrame) -> dict[str, tuple[float, float]]:
+    """MuJoCo task -> Table 3's (zero, span), for the tasks whose random policy we scored."""
+    scored = set(t1.task[~t1.random_mean.isna()])
+    return {t: s for t, s in table3_scale(t1).items() if TASKS[t].is_mujoco and t in scored}
 
 
 def with_scaled(t3: pd.DataFrame, t1: pd.DataFrame) -> pd.DataFrame:
-    """``t3`` with ``scaled`` and ``paper_scaled``: each mean on the paper's Table 1 scale.
+    """``t3`` with ``scaled`` and ``paper_scaled``: each mean on Table 3's scale.
 
-    ``scaled`` is the band rule's score, (ours - our random) / (paper expert - paper
-    random), the budget curves' scale; ``paper_scaled`` is the paper's cell, (paper - paper
-    random) / the same span.  A task whose random policy we have not scored is scaled from the
-    paper's random.
+    ``scaled`` is the band rule's score, ``to_table3`` of our mean (``table3_scale``);
+    ``paper_scaled`` is the paper's cell on the same span, from the paper's random.
     """
-    paper = paper_results()
-    paper = paper[paper.source == "Table 1"].set_index(["task", "algo"])["mean"]
-    ours_random = t1.set_index("task")["random_mean"]
-    p_random = t3.task.map(lambda t: paper[(t, "random")])
-    span = t3.task.map(lambda t: paper[(t, "expert")]) - p_random
-    r = t3.task.map(ours_random).fillna(p_random)
-    return t3.assign(scaled=(t3["mean"] - r) / span, paper_scaled=(t3.paper_mean - p_random) / span)
+    scale = table3_scale(t1)
+    zero = t3.task.map(lambda t: scale[t][0])
+    span = t3.task.map(lambda t: scale[t][1])
+    p_random = t3.task.map({t: paper_scale(t)[0] for t in set(t3.task)})
+    paper_scaled = (t3.paper_mean - p_random) / span
+    return t3.assign(scaled=(t3["mean"] - zero) / span, paper_scaled=paper_scaled)

@@ -53,7 +53,7 @@ def level(sizes: tuple[int, ...], k: int) -> str:
 
 def scores(runs: pd.DataFrame, bounds: dict[str, tuple[float, float]],
            sizes: dict[str, tuple[int, ...]]) -> pd.DataFrame:  # fmt: skip
-    """Per run: block, level and scaled score.  ``bounds``: task -> (score 0, score 1) returns.
+    """Per run: block, level and scaled score.  ``bounds``: task -> Table 3's (zero, span).
 
     Table 3's variants only: Reacher's GAIL enters at lambda = 0.
     """
@@ -62,10 +62,10 @@ def scores(runs: pd.DataFrame, bounds: dict[str, tuple[float, float]],
         block = next((b for b, ts in BLOCKS.items() if r.task in ts), None)
         if block is None or r.task not in bounds or r.trajectories not in sizes[r.task]:
             continue
-        lo, hi = bounds[r.task]
+        zero, span = bounds[r.task]
         rows.append({"block": block, "task": r.task, "algo": r.algo, "seed": r.seed,
                      "level": level(sizes[r.task], r.trajectories),
-                     "score": (r.mean_return - lo) / (hi - lo)})  # fmt: skip
+                     "score": (r.mean_return - zero) / span})  # fmt: skip
     return pd.DataFrame(rows, columns=["block", "task", "algo", "seed", "level", "score"])
 
 

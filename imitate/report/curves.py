@@ -14,6 +14,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from imitate.registry.paper import to_table3
+
 FRACTIONS = (0.2, 0.5, 1.0)
 """Shares of the budget the summary reports."""
 COLUMNS = ["task", "algo", "causal_entropy", "trajectories", "seed", "iteration", "env_steps",
@@ -39,17 +41,10 @@ def budget_curves(runs: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=COLUMNS)
 
 
-def _scaled(x: Any, bounds: tuple[float, float, float]) -> Any:
-    ours_random, paper_random, paper_expert = bounds
-    return (np.asarray(x, dtype=float) - ours_random) / (paper_expert - paper_random)
-
-
-def budget_table(
-    curves: pd.DataFrame, bounds: dict[str, tuple[float, float, float]]
-) -> pd.DataFrame:
+def budget_table(curves: pd.DataFrame, bounds: dict[str, tuple[float, float]]) -> pd.DataFrame:
     """Per task, algorithm and weight: mean scaled score at 20%, 50% and 100% of the budget.
 
-    ``bounds``: task -> (our random, paper random, paper expert).  A run contributes its last
+    ``bounds``: task -> Table 3's (zero, span) (``budget_bounds``).  A run contributes its last
     evaluation at or before each share of its iterations; the cell is the mean over its runs.
     """
     rows = []
@@ -65,14 +60,14 @@ def budget_table(
                 at = run[run.iteration <= f * last + 1e-9]
                 if len(at):
                     picks.append(at.sort_values("iteration").eval_mean.iloc[-1])
-            row[f"scaled at {f:.0%}"] = (round(float(np.mean(_scaled(picks, bounds[task]))), 3)
+            row[f"scaled at {f:.0%}"] = (round(float(np.mean(to_table3(picks, bounds[task]))), 3)
                                          if picks else "not run")  # fmt: skip
         rows.append(row)
     return pd.DataFrame(rows)
 
 
 def budget_figure(
-    curves: pd.DataFrame, bounds: dict[str, tuple[float, float, float]], plt: Any
+    curves: pd.DataFrame, bounds: dict[str, tuple[float, float]], plt: Any
 ) -> Any | None:
     """Scaled return against env steps, a panel per task, a line per algorithm (None: no data)."""
     tasks = [t for t in bounds if (curves.task == t).any()]
@@ -91,7 +86,7 @@ def budget_figure(
             lams = sorted(sel[sel.algo == algo].causal_entropy.unique())
             # an algorithm keeps Figure 1's colour; its λ variants differ by line style
             label = display(algo) + (f" λ={lam:g}" if len(lams) > 1 else "") + f" ({n} runs)"
-            y = _scaled(m["mean"], bounds[task])
+            y = to_table3(m["mean"], bounds[task])
             ax.plot(m.env, y, styles[lams.index(lam) % len(styles)], lw=1, label=label,
                     color=color(algo))  # fmt: skip
             low = float(np.nanmin([low, *np.asarray(y, dtype=float).tolist()]))

@@ -11,36 +11,27 @@ import numpy as np
 import pandas as pd
 
 from imitate.registry.algorithms import BUILTIN, color, display
-from imitate.registry.paper import CLASSIC, LOCOMOTION, paper_results, scalers
+from imitate.registry.paper import (
+    CLASSIC,
+    LOCOMOTION,
+    paper_results,
+    paper_scale,
+    table3_scale,
+    to_table3,
+)
 from imitate.registry.tasks import TASKS
 from imitate.report.curves import budget_figure
 
 
-def to_unit(x: np.ndarray | float, bounds: tuple[float, float]) -> Any:
-    """Scale returns so that bounds[0] is 0 and bounds[1] is 1."""
-    lo, hi = bounds
-    return (np.asarray(x) - lo) / (hi - lo) if hi != lo else np.asarray(x) * np.nan
-
-
-def table3_bounds(scale: dict[str, Any], task: str) -> tuple[float, float]:
-    """Table 3's ``scaled`` as ``to_unit`` bounds: our random at 0, the paper's span to 1.
-
-    (ours - our random) / (paper expert - paper random), the band rule's score; the paper's
-    own points are scaled by its random and expert.  Our random, where not scored, is the
-    paper's.
-    """
-    p_random, p_expert = scale["paper"][task]
-    lo = scale["ours"].get(task, (p_random, p_expert))[0]
-    return lo, lo + (p_expert - p_random)
-
-
-def scaled_points(runs: pd.DataFrame, bounds: tuple[float, float]) -> pd.DataFrame:
+def scaled_points(runs: pd.DataFrame, scale: tuple[float, float]) -> pd.DataFrame:
     """Per dataset size of ``runs`` (one task and method): scaled mean, std and run count.
+
+    ``scale``: Table 3's (zero, span) of the task (``table3_scale``).
 
     The std is the population std across runs (ddof 0), the same spread as Table 3's ± (protocol
     section 7); one run has none (0).
     """
-    s = pd.Series(to_unit(runs.mean_return.to_numpy(dtype=float), bounds), index=runs.index)
+    s = pd.Series(to_table3(runs.mean_return.to_numpy(dtype=float), scale), index=runs.index)
     g = s.groupby(runs.trajectories)
     return pd.DataFrame({"mean": g.mean(), "std": g.std(ddof=0), "count": g.count()})
 
@@ -71,24 +62,24 @@ def figures(runs: pd.DataFrame, t1: pd.DataFrame, t3: pd.DataFrame, results: Pat
     # a hyphen, not U+2212, which the default font may lack: "-0.2" must not read "0.2"
     matplotlib.rcParams["axes.unicode_minus"] = False
     out.mkdir(parents=True, exist_ok=True)
-    scale = scalers(t1, paper_results())
+    scale = table3_scale(t1)
     written: list[Path] = []
     colors = {a: color(a) for a in [*BUILTIN, *sorted(set(runs.algo) - set(BUILTIN))]}
     for name, group in (("figure1a", CLASSIC), ("figure1b", LOCOMOTION)):
         # Figure 1 in the paper's split: (a) classic control, (b) MuJoCo locomotion
-        tasks = [t for t in group if t in scale["paper"] and (runs.task == t).any()]
+        tasks = [t for t in group if t in scale and (runs.task == t).any()]
         written += _scaled_panels(runs, t3, scale, tasks, colors, out, name, plt)
     reacher = runs[runs.task == "reacher"]
-    if len(reacher) and "reacher" in scale["paper"]:  # Reacher's causal-entropy study
+    if len(reacher) and "reacher" in scale:  # Reacher's causal-entropy study
         fig, ax = plt.subplots(figsize=(4, 3))
         paper = t3[t3.task == "reacher"]
         for i, ((algo, lam), g) in enumerate(reacher.groupby(["algo", "causal_entropy"])):
-            m = scaled_points(g, table3_bounds(scale, "reacher"))
+            m = scaled_points(g, scale["reacher"])
             label = "BC" if algo == "bc" else f"GAIL λ={lam:g}"
             c = f"C{i}"
             ax.errorbar(m.index, m["mean"], m["std"], marker="o", capsize=2, label=label, color=c)
             pp = paper[(paper.algo == algo) & (paper.causal_entropy.astype(float) == float(lam))]
-            ax.plot(pp.trajectories, to_unit(pp.paper_mean.to_numpy(), scale["paper"]["reacher"]),
+            ax.plot(pp.trajectories, to_table3(pp.paper_mean.to_numpy(), paper_scale("reacher")),
                     "x--", color=c, alpha=0.6, ms=5)  # fmt: skip
         ax.set(xlabel="expert trajectories", title="reacher",
                ylabel="scaled as Table 3 (0 random, 1 the paper's expert)")  # fmt: skip
@@ -101,7 +92,7 @@ def figures(runs: pd.DataFrame, t1: pd.DataFrame, t3: pd.DataFrame, results: Pat
 
 
 def budget_figure_files(
-    curves: pd.DataFrame, bounds: dict[str, tuple[float, float, float]], out: Path
+    curves: pd.DataFrame, bounds: dict[str, tuple[float, float]], out: Path
 ) -> list[Path]:
     """The budget-curve figure (``budget_curves.png/.pdf``), if any run has curves."""
     import matplotlib
@@ -117,7 +108,7 @@ def budget_figure_files(
     return written
 
 
-def _scaled_panels(runs: pd.DataFrame, t3: pd.DataFrame, scale: dict[str, Any],
+def _scaled_panels(runs: pd.DataFrame, t3: pd.DataFrame, scale: dict[str, tuple[float, float]],
                    tasks: list[str], colors: dict[str, str], out: Path, name: str,
                    plt: Any) -> list[Path]:  # fmt: skip
     """Scaled return against dataset size, a panel per task; points carry their run counts."""
@@ -129,7 +120,7 @@ def _scaled_panels(runs: pd.DataFrame, t3: pd.DataFrame, scale: dict[str, Any],
         for algo, c in colors.items():
             sel = runs[(runs.task == task) & (runs.algo == algo)]
             if len(sel):
-                g = scaled_points(sel, table3_bounds(scale, task))  # Table 3's own scale
+                g = scaled_points(sel, scale[task])  # Table 3's own scale
                 low = float(np.nanmin([low, *(g["mean"] - g["std"].fillna(0)).tolist()]))
                 ax.plot(g.index, g["mean"], "-o", color=c, label=display(algo), ms=3)
                 ax.fill_between(g.index, g["mean"] - g["std"], g["mean"] + g["std"],
@@ -140,7 +131,7 @@ def _scaled_panels(runs: pd.DataFrame, t3: pd.DataFrame, scale: dict[str, Any],
                                     fontsize=7, color=c, xytext=(2, 2),
                                     textcoords="offset points")  # fmt: skip
             pp = t3[(t3.task == task) & (t3.algo == algo)]
-            unit = to_unit(pp.paper_mean.to_numpy(), scale["paper"][task])
+            unit = to_table3(pp.paper_mean.to_numpy(), paper_scale(task))
             ax.plot(pp.trajectories, unit, "x--", color=c, alpha=0.6, ms=5)
             low = float(np.nanmin([low, *unit.tolist()]))
         # every point on the axis: FEM and GTAL on Ant fall far below random

@@ -13,10 +13,15 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import pandas as pd
 
-from imitate.registry.paper import budget_bounds, paper_cells, paper_results, with_scaled
+from imitate.registry.paper import (
+    budget_bounds,
+    paper_cells,
+    paper_results,
+    table3_scale,
+    with_scaled,
+)
 from imitate.registry.tasks import TASKS
 from imitate.report import aggregate
 from imitate.report.accounting import cost_by_cpu, cost_table, in_flight_table, sweeps_table
@@ -63,12 +68,9 @@ def _aggregates(runs: pd.DataFrame, t1: pd.DataFrame, out: Path) -> tuple[str, l
     """``aggregate.md/.csv`` and ``aggregate.png`` with rliable, or a line saying why not."""
     if not aggregate.available():
         return "Not computed: `pip install 'imitate[stats]'` installs rliable.", []
-    p = paper_results()
-    p = p[p.source == "Table 1"].set_index(["task", "algo"])["mean"]
-    # Table 3's scale: (return - our random) / (paper expert - paper random), as every figure
-    bounds = {r.task: (float(r.random_mean), float(r.random_mean + p[(r.task, "expert")]
-                                                    - p[(r.task, "random")]))
-              for r in t1.itertuples() if not np.isnan(r.random_mean)}  # fmt: skip
+    # Table 3's scale, as every figure, for the tasks whose random policy we scored
+    scored = set(t1.task[~t1.random_mean.isna()])
+    bounds = {t: s for t, s in table3_scale(t1).items() if t in scored}
     sc = aggregate.scores(runs, bounds, {n: t.dataset_sizes for n, t in TASKS.items()})
     if not len(sc):
         return "No run to aggregate yet.", []

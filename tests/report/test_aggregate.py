@@ -8,7 +8,8 @@ from imitate.registry.tasks import TASKS
 from imitate.report import aggregate
 
 SIZES = {n: t.dataset_sizes for n, t in TASKS.items()}
-BOUNDS = {"cartpole": (20.0, 200.0), "acrobot": (-200.0, -75.25), "hopper": (19.24, 3571.38)}
+# Table 3's (zero, span): our random policy's mean, the paper's expert minus its random
+BOUNDS = {"cartpole": (20.0, 180.0), "acrobot": (-200.0, 124.75), "hopper": (19.24, 3552.14)}
 
 
 def _runs(rows):
@@ -37,7 +38,7 @@ def test_intervals_from_rliable_and_single_runs_get_none():
         (t, a, 1, s, 0.0, float(v))
         for t in ("cartpole", "acrobot")
         for s in range(7)
-        for a, v in (("gail", BOUNDS[t][1]), ("bc", BOUNDS[t][0] + rng.uniform(0, 1)))
+        for a, v in (("gail", sum(BOUNDS[t])), ("bc", BOUNDS[t][0] + rng.uniform(0, 1)))
     ]
     rows += [("hopper", "gail", 4, 0, 0.0, 3571.38), ("hopper", "bc", 4, 0, 0.0, 19.24)]
     sc = aggregate.scores(_runs(rows), BOUNDS, SIZES)
@@ -61,7 +62,7 @@ def test_intervals_are_the_same_whatever_numpys_global_rng_holds():
     pytest.importorskip("rliable")
     rng = np.random.default_rng(1)
     rows = [
-        (t, a, 1, s, 0.0, float(BOUNDS[t][0] + rng.uniform(0, 1) * (BOUNDS[t][1] - BOUNDS[t][0])))
+        (t, a, 1, s, 0.0, float(BOUNDS[t][0] + rng.uniform(0, 1) * BOUNDS[t][1]))
         for t in ("cartpole", "acrobot")
         for s in range(7)
         for a in ("gail", "bc")
