@@ -30,8 +30,6 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 import gymnasium
-import mujoco
-import mujoco.batch
 import numpy as np
 
 from imitate.sim.fast_step import VERIFIED_GYMNASIUM
@@ -39,7 +37,6 @@ from imitate.sim.fast_step import VERIFIED_GYMNASIUM
 VERIFIED_MUJOCO = ("4.0.1",)
 """MuJoCo releases whose ``mujoco.batch`` the batch step was checked against."""
 
-INTEGRATION = mujoco.mjtState.mjSTATE_INTEGRATION
 Physics = Callable[[list[int], np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
 
 
@@ -52,7 +49,11 @@ class BatchStep:
     """
 
     def __init__(self, envs: Sequence[gymnasium.Env]):
+        import mujoco.batch  # here, not at the top: classic control never needs MuJoCo
+
         env = envs[0]
+        self.integration = mujoco.mjtState.mjSTATE_INTEGRATION
+        self._get, self._set = mujoco.mj_getState, mujoco.mj_setState
         self.models = [e.model for e in envs]
         self.datas = [e.data for e in envs]
         self.frame_skip, self.dt, self.nq = env.frame_skip, env.dt, env.model.nq
@@ -67,11 +68,11 @@ class BatchStep:
 
     def load(self, i: int) -> None:
         """Env i's state (as its ``reset`` left it) into the batch."""
-        mujoco.mj_getState(self.models[i], self.datas[i], self.sims.state[i], INTEGRATION)
+        self._get(self.models[i], self.datas[i], self.sims.state[i], self.integration)
 
     def store(self, i: int) -> None:
         """The batch's state of env i back into its ``data``."""
-        mujoco.mj_setState(self.models[i], self.datas[i], self.sims.state[i], INTEGRATION)
+        self._set(self.models[i], self.datas[i], self.sims.state[i], self.integration)
 
     def advance(self, ids: np.ndarray | None, acts: np.ndarray) -> np.ndarray:
         """Step the envs ``ids`` (None: all) with ``acts``; their x positions before, (k,)."""
@@ -169,6 +170,10 @@ def batch_step(envs: Sequence[gymnasium.Env]) -> BatchStep | None:
     """
     if not envs or gymnasium.__version__ not in VERIFIED_GYMNASIUM:
         return None
+    if not type(envs[0]).__module__.startswith("gymnasium.envs.mujoco."):
+        return None  # decided before anything imports MuJoCo
+    import mujoco
+
     if mujoco.__version__ not in VERIFIED_MUJOCO:
         return None
     kind = type(envs[0])

@@ -12,7 +12,6 @@ import sys
 import warnings
 
 import gymnasium as gym
-import mujoco
 import numpy as np
 
 from imitate.registry.tasks import Task
@@ -34,11 +33,21 @@ def _mujoco_warning(message: str) -> None:
         print(f"warning: mujoco: {text}", file=sys.stderr)
 
 
-mujoco.set_mju_user_warning(_mujoco_warning)
+def _install_mujoco_warning() -> None:
+    """``_mujoco_warning`` as MuJoCo's handler, installed before the first MuJoCo env is built.
+
+    MuJoCo is imported only then: classic control never needs it (a fifth of a second).
+    """
+    import mujoco
+
+    if mujoco.get_mju_user_warning() is not _mujoco_warning:
+        mujoco.set_mju_user_warning(_mujoco_warning)
 
 
 def make_env(task: Task) -> gym.Env:
     """The task's Gymnasium env with the paper's episode cap, spaces checked against ``task``."""
+    if task.is_mujoco:
+        _install_mujoco_warning()
     with warnings.catch_warnings():
         # CartPole-v0 is "out of date" for Gymnasium but it is the paper's env.
         warnings.simplefilter("ignore")

@@ -19,7 +19,6 @@ import math
 from collections.abc import Callable
 
 import gymnasium
-import mujoco
 import numpy as np
 
 StepFn = Callable[[np.ndarray], tuple[np.ndarray, float, bool]]
@@ -41,6 +40,8 @@ def _clip(x: np.ndarray, lo: float, hi: float) -> np.ndarray:
 
 def _simulate(env: gymnasium.Env) -> Callable[[np.ndarray], None]:
     """``MujocoEnv.do_simulation(action, frame_skip)``: the shape check, ctrl, mj_step, rne."""
+    import mujoco  # here, not at the top: classic control never needs MuJoCo
+
     model, data, n = env.model, env.data, env.frame_skip
     shape, ctrl = (model.nu,), data.ctrl
     step, rne = mujoco.mj_step, mujoco.mj_rnePostConstraint
@@ -220,5 +221,7 @@ def fast_step(env: gymnasium.Env) -> StepFn | None:
     """The bit-identical fast ``step`` of an unwrapped env, or None where there is none."""
     if gymnasium.__version__ not in VERIFIED_GYMNASIUM or getattr(env, "render_mode", None):
         return None
+    if not type(env).__module__.startswith("gymnasium.envs.mujoco."):
+        return None  # decided before anything imports MuJoCo
     build = _builders().get(type(env))
     return build(env) if build is not None else None

@@ -102,6 +102,9 @@ def evaluation(returns: np.ndarray, lengths: np.ndarray, **extra: Any) -> dict[s
     }
 
 
+CHECKPOINT_S = 30.0
+"""The most seconds of training a run killed outright (SIGKILL, a power cut) can lose."""
+
 RUN_FILES = ("eval.json", "checkpoint.pt", "policy.pt", "progress.csv", "timing.csv", "wall.json",
              "components.json")  # fmt: skip
 BUDGET_EVAL_EVERY = 25
@@ -208,6 +211,7 @@ def run_trpo(
         sampler = make_sampler(task, sampling.num_envs, sampling.backend)
         scorer = make_sampler(task, backend=sampling.backend) if budget_every > 0 else None
         board = TensorBoardLog(tensorboard) if tensorboard is not None else None
+        saved = [time.monotonic()]  # when the last checkpoint was written
         with ProgressDisplay(title, cfg.iterations, state.iteration) as display:
 
             def log(st: TrainState, row: dict[str, float]) -> None:
@@ -222,7 +226,15 @@ def run_trpo(
                         "steps_per_s": (prow["env_steps"] - prev) / max(secs, 1e-9)}  # fmt: skip
                 rows.append(prow)
                 timing.append(trow)
-                _save_checkpoint(ckpt_path, st, cfg, sampling, seed, rows, timing)
+                stopping = stop is not None and st.iteration < cfg.iterations and stop()
+                # a checkpoint at most every CHECKPOINT_S seconds, at the last iteration and
+                # at a stop: a run killed outright resumes from the last one, bit-identically
+                # (each batch's seed is (seed, iteration)), and short iterations (CartPole's
+                # take a tenth of a second) do not spend a tenth of their time pickling
+                now = time.monotonic()
+                if stopping or st.iteration == cfg.iterations or now - saved[0] >= CHECKPOINT_S:
+                    _save_checkpoint(ckpt_path, st, cfg, sampling, seed, rows, timing)
+                    saved[0] = now
                 progress.append(prow)
                 timing_log.append(trow)
                 if board is not None:
@@ -230,7 +242,7 @@ def run_trpo(
                 display.update(st.iteration, {
                     "return": prow["return_mean"], "kl": prow["kl"], "entropy": prow["entropy"],
                     "steps/s": trow["steps_per_s"]})  # fmt: skip
-                if stop is not None and st.iteration < cfg.iterations and stop():
+                if stopping:
                     raise RunStopped(f"{title}: stopped after iteration {st.iteration} of "
                                      f"{cfg.iterations}; {ckpt_path} resumes it")  # fmt: skip
 

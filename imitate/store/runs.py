@@ -126,7 +126,11 @@ def _fmt(v: Any) -> str:
 
 
 class CSVLog:
-    """An append-only CSV, flushed after every row, so a half-finished run can be plotted."""
+    """An append-only CSV, flushed after every row, so a half-finished run can be plotted.
+
+    Not synced to disk row by row: a run's durable record is its checkpoint, from whose rows
+    the file is rewritten when the run resumes.
+    """
 
     def __init__(self, path: Path, rows: list[dict[str, Any]]):
         """Start ``path`` afresh (atomically) with the rows already done."""
@@ -141,8 +145,6 @@ class CSVLog:
                 self.keys = list(row)
                 f.write(",".join(self.keys) + "\n")
             f.write(",".join(_fmt(row[k]) for k in self.keys) + "\n")
-            f.flush()
-            os.fsync(f.fileno())
 
 
 def read_csv(path: Path) -> list[dict[str, str]]:

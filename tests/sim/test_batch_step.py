@@ -7,7 +7,7 @@ import pytest
 
 from imitate.learn.nets import make_policy
 from imitate.registry.tasks import get_task
-from imitate.sim.batch_step import INTEGRATION, batch_step
+from imitate.sim.batch_step import batch_step
 from imitate.sim.envs import make_raw_env
 from imitate.sim.rollout import Sampler
 
@@ -18,8 +18,9 @@ FIELDS = ("obs", "acts", "rewards", "time", "lengths", "terminated", "final_obs"
 
 def _same_physics(ref: gymnasium.Env, step, i: int) -> bool:
     # the whole integration state, the solver's warm start included: what the next step reads
-    row = np.empty(mujoco.mj_stateSize(ref.model, INTEGRATION))
-    mujoco.mj_getState(ref.model, ref.data, row, INTEGRATION)
+    spec = mujoco.mjtState.mjSTATE_INTEGRATION
+    row = np.empty(mujoco.mj_stateSize(ref.model, spec))
+    mujoco.mj_getState(ref.model, ref.data, row, spec)
     return row.tobytes() == step.sims.state[i].tobytes()
 
 
