@@ -154,6 +154,7 @@ class Sampler:
                  episodes: int | None, length_hint: float | None) -> Batch:  # fmt: skip
         """``sample`` on Gymnasium's envs (``length_hint`` unused)."""
         task, envs, fast = self.task, self.envs, self.fast_steps
+        discrete = task.discrete
         n_envs, horizon, obs_dim = len(envs), task.horizon, task.obs_dim
         rng = np.random.default_rng(seq)
         env_seeds = seq.spawn(1)[0].generate_state(n_envs)
@@ -202,7 +203,7 @@ class Sampler:
                 obs_rows[i][ti] = cur_rows[i]
                 act_rows[i][ti] = a
                 if (step := fast[i]) is not None:
-                    o, r, term = step(a)
+                    o, r, term = step(a) if not discrete else step(int(a))
                 else:
                     o, r, term, _, _ = envs[i].step(a if not task.discrete else int(a))
                 rew_rows[i][ti] = r

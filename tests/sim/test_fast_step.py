@@ -53,14 +53,49 @@ def test_sampler_batches_are_identical_with_and_without_it(name):
         assert a.dtype == b.dtype and a.tobytes() == b.tobytes(), (name, field)
 
 
+def test_cartpoles_every_step_matches_env_step_byte_for_byte():
+    task = get_task("cartpole")
+    ref, env = make_raw_env(task), make_raw_env(task)
+    step = fast_step(env)
+    rng = np.random.default_rng(3)
+    seed, falls = 0, 0
+    ref.reset(seed=seed), env.reset(seed=seed)
+    for t in range(5000):
+        a = int(rng.integers(0, 2)) if t % 7 else 1  # runs of one side make the pole fall
+        o_ref, r_ref, term_ref, _, _ = ref.step(a)
+        o, r, term = step(a)
+        assert o.astype(np.float32).tobytes() == o_ref.tobytes(), t
+        assert env.state.tobytes() == ref.state.tobytes(), t
+        assert (r, term) == (r_ref, term_ref), t
+        falls += term_ref
+        if term_ref:
+            seed += 1
+            ref.reset(seed=seed), env.reset(seed=seed)
+    assert falls >= 50, falls
+    with pytest.raises(AssertionError, match="invalid"):
+        step(2)  # as env.step's assertion on the action space
+
+
+def test_cartpoles_sampler_batches_are_identical_with_and_without_it():
+    task = get_task("cartpole")
+    policy = make_policy(task.obs_dim, task.act_dim, task.discrete, (16, 16))
+    batches = [Sampler(task, num_envs=8, fast=fast).sample(policy.actor(), seed=(2, 1),
+                                                           min_steps=3000)
+               for fast in (True, False)]  # fmt: skip
+    for field in ("obs", "acts", "rewards", "time", "lengths", "terminated", "final_obs"):
+        a, b = (getattr(x, field) for x in batches)
+        assert a.dtype == b.dtype and a.tobytes() == b.tobytes(), field
+
+
 def test_no_fast_step_off_the_verified_path(monkeypatch):
-    # tasks without one (classic control) step through env.step
-    for name in ("cartpole", "acrobot"):
+    # tasks without one (Acrobot, MountainCar) step through env.step
+    for name in ("acrobot", "mountaincar"):
         assert fast_step(make_raw_env(get_task(name))) is None
-    assert Sampler(get_task("cartpole"), num_envs=2).fast_steps == [None, None]
+    assert Sampler(get_task("acrobot"), num_envs=2).fast_steps == [None, None]
     # a Gymnasium release it was not checked against: env.step, whatever the env
     monkeypatch.setattr(gymnasium, "__version__", "9.9.9")
     assert fast_step(make_raw_env(get_task("hopper"))) is None
+    assert fast_step(make_raw_env(get_task("cartpole"))) is None
 
 
 def test_a_wrong_action_shape_is_refused_as_env_step_refuses_it():
