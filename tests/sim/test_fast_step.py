@@ -41,7 +41,7 @@ def test_every_step_matches_env_step_byte_for_byte(name):
     assert falls >= (5 if task.name in ("hopper", "walker", "ant", "humanoid") else 0), falls
 
 
-@pytest.mark.parametrize("name", FAST)
+@pytest.mark.parametrize("name", (*FAST, "cartpole"))
 def test_sampler_batches_are_identical_with_and_without_it(name):
     task = get_task(name)
     policy = make_policy(task.obs_dim, task.act_dim, task.discrete, (16, 16))
@@ -74,17 +74,6 @@ def test_cartpoles_every_step_matches_env_step_byte_for_byte():
     assert falls >= 50, falls
     with pytest.raises(AssertionError, match="invalid"):
         step(2)  # as env.step's assertion on the action space
-
-
-def test_cartpoles_sampler_batches_are_identical_with_and_without_it():
-    task = get_task("cartpole")
-    policy = make_policy(task.obs_dim, task.act_dim, task.discrete, (16, 16))
-    batches = [Sampler(task, num_envs=8, fast=fast).sample(policy.actor(), seed=(2, 1),
-                                                           min_steps=3000)
-               for fast in (True, False)]  # fmt: skip
-    for field in ("obs", "acts", "rewards", "time", "lengths", "terminated", "final_obs"):
-        a, b = (getattr(x, field) for x in batches)
-        assert a.dtype == b.dtype and a.tobytes() == b.tobytes(), field
 
 
 def test_no_fast_step_off_the_verified_path(monkeypatch):
