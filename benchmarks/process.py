@@ -7,10 +7,10 @@ Usage::
 
 Each repeat starts, in fresh processes one after the other (the order alternating), the real
 expert job ``python -m imitate train-expert TASK --results TMP`` (the task's Table 2 batch;
-CartPole's whole job is 101 iterations) and SB3-contrib's TRPO (default ``MlpPolicy``, 1 and
-8 envs, one torch thread) learning the same number of env steps, and times each from before
-the process starts to after it exits.  Also measured: the time to import ``imitate``'s CLI and
-its first command's modules (``python -X importtime``-free: a process that only imports them).
+CartPole's whole job is 101 iterations) and SB3-contrib's TRPO (default ``MlpPolicy``, with
+each of ``--sb3-envs`` DummyVecEnv envs, one torch thread) learning the same number of env
+steps, and times each from before the process starts to after it exits.  Also measured: the
+time a process takes that only imports ``imitate``'s CLI and its expert job's modules.
 Rates are env steps per second of wall time; figures are medians.  Needs ``pip install
 'imitate[bench]'``.  Not a test.
 """
@@ -65,6 +65,7 @@ def main() -> None:
     parser.add_argument("--tasks", default="cartpole,hopper")
     parser.add_argument("--iterations", default="cartpole=101,hopper=10")
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--sb3-envs", default="1,8", help="SB3's env counts (its best is taken)")
     parser.add_argument("--out", type=Path, default=Path("results/benchmarks/process.md"))
     args = parser.parse_args()
     iterations = dict(kv.split("=") for kv in args.iterations.split(","))
@@ -77,33 +78,37 @@ def main() -> None:
     rows = []
     for name in args.tasks.split(","):
         task = get_task(name)
-        times: dict[str, list[float]] = {"imitate": [], "sb3 1 env": [], "sb3 8 envs": []}
+        counts = [int(n) for n in args.sb3_envs.split(",")]
+        times: dict[str, list[float]] = {"imitate": [], **{f"sb3 {n}": [] for n in counts}}
         steps = 0
         for rep in range(args.repeats):
-            order = ["imitate", "sb3 1 env", "sb3 8 envs"]
+            order = list(times)
             for label in order if rep % 2 == 0 else order[::-1]:
                 if label == "imitate":  # first in the first repeat: SB3 learns as many steps
                     seconds, steps = _imitate(name, int(iterations[name]), env)
                 else:
-                    n = 1 if label == "sb3 1 env" else 8
+                    n = int(label.split()[1])
                     seconds = _timed([sys.executable, "-c", SB3, task.env_id, str(n), str(steps)],
                                      env)  # fmt: skip
                 times[label].append(seconds)
         med = {k: statistics.median(v) for k, v in times.items()}
         rate = {k: steps / v for k, v in med.items()}
-        best = max(rate["sb3 1 env"], rate["sb3 8 envs"])
+        best = max(rate[f"sb3 {n}"] for n in counts)
+        sb3 = " | ".join(f"{rate[f'sb3 {n}']:,.0f}" for n in counts)
         rows.append(f"| {name} | {iterations[name]} | {steps:,} | {med['imitate']:.1f} | "
-                    f"{rate['imitate']:,.0f} | {rate['sb3 1 env']:,.0f} | "
-                    f"{rate['sb3 8 envs']:,.0f} | {rate['imitate'] / best:.2f}x |")  # fmt: skip
+                    f"{rate['imitate']:,.0f} | {sb3} | "
+                    f"{rate['imitate'] / best:.2f}x |")  # fmt: skip
         print(rows[-1], flush=True)
     write_table(args.out, "Whole processes: imitate's expert job and SB3-contrib's TRPO", [
         f"Command: `python benchmarks/process.py --tasks {args.tasks} --iterations "
-        f"{args.iterations} --repeats {args.repeats}`; medians of {args.repeats}, each a fresh "
-        "process on one core timed from start to exit, the order alternating.",
+        f"{args.iterations} --repeats {args.repeats} --sb3-envs {args.sb3_envs}`; medians of "
+        f"{args.repeats}, each a fresh process on one core timed from start to exit, the "
+        "order alternating.",
         f"Importing the CLI and the expert job's modules alone: {imports:.2f} s."],
         versions, revision,
-        ["task", "iterations", "env steps", "imitate s", "imitate steps/s", "SB3 1 env",
-         "SB3 8 envs", "imitate / SB3's best"], rows)  # fmt: skip
+        ["task", "iterations", "env steps", "imitate s", "imitate steps/s",
+         *[f"SB3 {n} env{'s' * (n > 1)}" for n in counts],
+         "imitate / SB3's best"], rows)  # fmt: skip
 
 
 if __name__ == "__main__":
