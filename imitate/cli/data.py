@@ -13,6 +13,7 @@ from imitate.cli.options import (
     ResultsOpt,
     SeedOpt,
     TaskArg,
+    TrajectoriesOpt,
     clean_errors,
     expert_results,
     non_negative,
@@ -61,9 +62,7 @@ def components_cmd(
     algo: Annotated[
         str | None, typer.Option(help="A run's method (default: TASK's expert).", metavar="ALGO")
     ] = None,
-    trajectories: Annotated[
-        int | None, typer.Option(help="The run's dataset size k.", metavar="N")
-    ] = None,
+    trajectories: TrajectoriesOpt = None,
     seed: SeedOpt = 0,
     episodes: Annotated[int, typer.Option(help="Episodes through env.step.", metavar="N")] = 5,
     results: ResultsOpt = Path("results"),

@@ -175,6 +175,10 @@ def task_with_budget(task: str, iterations: int | None, batch_size: int | None) 
 
 TaskArg = Annotated[str, typer.Argument(help="Task name (see `imitate tasks`).", metavar="TASK")]
 SeedOpt = Annotated[int, typer.Option(help="Random seed.", metavar="S")]
+TrajectoriesOpt = Annotated[
+    int | None, typer.Option(help="Dataset size k (expert trajectories).", metavar="N")
+]
+CausalEntropyOpt = Annotated[float, typer.Option(help="Causal-entropy weight lambda.", metavar="X")]
 BatchOpt = Annotated[int | None, typer.Option(help="Pairs per TRPO iteration.", metavar="N")]
 SetOpt = Annotated[
     list[str] | None, typer.Option("--set", help="TRPO override KEY=VALUE.", metavar="KEY=VALUE")

@@ -8,8 +8,10 @@ from typing import Annotated
 import typer
 
 from imitate.cli.options import (
+    CausalEntropyOpt,
     ExpertsOpt,
     ResultsOpt,
+    TrajectoriesOpt,
     clean_errors,
     expert_results,
     positive,
@@ -25,12 +27,8 @@ def diagnose_cmd(
     task: Annotated[
         str | None, typer.Argument(help="Task name (see `imitate tasks`).", metavar="TASK")
     ] = None,
-    trajectories: Annotated[
-        int | None, typer.Option(help="Dataset size k (expert trajectories).", metavar="N")
-    ] = None,
-    causal_entropy: Annotated[
-        float, typer.Option(help="Causal-entropy weight lambda.", metavar="X")
-    ] = 0.0,
+    trajectories: TrajectoriesOpt = None,
+    causal_entropy: CausalEntropyOpt = 0.0,
     all_cells: Annotated[
         bool,
         typer.Option(

@@ -11,12 +11,14 @@ import typer
 from imitate.cli.options import (
     BackendOpt,
     BatchOpt,
+    CausalEntropyOpt,
     ExpertsOpt,
     RestartOpt,
     ResultsOpt,
     SetOpt,
     TaskArg,
     TensorBoardOpt,
+    TrajectoriesOpt,
     clean_errors,
     describe_until,
     expert_results,
@@ -38,18 +40,14 @@ def run_cmd(
         ),
     ],
     task: TaskArg,
-    trajectories: Annotated[
-        int, typer.Option(help="Dataset size k (expert trajectories).", metavar="N")
-    ],
+    trajectories: TrajectoriesOpt,
     seed: Annotated[int, typer.Option(help="Run seed.", metavar="N")] = 0,
     iterations: Annotated[
         int | None,
         typer.Option(help="TRPO iterations (BC: minibatch steps); default Table 2.", metavar="N"),
     ] = None,
     batch_size: BatchOpt = None,
-    causal_entropy: Annotated[
-        float, typer.Option(help="Causal-entropy weight lambda.", metavar="X")
-    ] = 0.0,
+    causal_entropy: CausalEntropyOpt = 0.0,
     results: ResultsOpt = Path("results"),
     set_: SetOpt = None,
     force: RestartOpt = False,

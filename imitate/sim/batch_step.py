@@ -19,15 +19,16 @@ called: it only fills ``cacc``, ``cfrc_int`` and ``cfrc_ext``, which these three
 observations and rewards never read and ``mj_step`` never uses (a model with sensors, which
 could, gets no batch step).
 
-Ant, Humanoid and Reacher keep the per-env ``fast_step``: their observations or rewards read
-fields that the batch does not compute after a step (``cfrc_ext``, ``xpos``), and on Ant and
-Humanoid the physics dominates the step anyway (``results/benchmarks/physics.md``).
+Ant's observation reads the contact forces that only ``mj_rnePostConstraint`` computes, which
+``mujoco.batch`` does not run: its ``LoopStep`` steps each env's own MjData in turn (``ctrl``,
+``mj_step``, ``mj_rnePostConstraint``, the fields copied into one row each) and does the rest
+for the whole lockstep at once, the same way.  Humanoid and Reacher keep the per-env
+``fast_step`` (``results/benchmarks/physics_heavy.md``).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from typing import Any
 
 import gymnasium
 import numpy as np
@@ -152,16 +153,102 @@ def _hopper_or_walker(envs: Sequence[gymnasium.Env]) -> BatchStep:
     return engine
 
 
-def _builders() -> dict[type, Callable[[Sequence[gymnasium.Env]], BatchStep]]:
+class LoopStep:
+    """``BatchStep``'s contract on the envs' own MjData: each stepped in turn by MuJoCo's C call.
+
+    For tasks whose observations read what only ``mj_rnePostConstraint`` computes (Ant's contact
+    forces), which ``mujoco.batch`` does not run: per env ``ctrl``, ``mj_step``,
+    ``mj_rnePostConstraint`` and the fields copied into one row each; everything else for the
+    whole lockstep at once.  ``load`` and ``store`` have nothing to copy.
+    """
+
+    def __init__(self, envs: Sequence[gymnasium.Env], physics: Physics):
+        self.physics, self.n = physics, len(envs)
+
+    def load(self, i: int) -> None:
+        """Nothing: the env's own data is the state."""
+
+    def store(self, i: int) -> None:
+        """Nothing: the env's own data is the state."""
+
+    def __call__(
+        self, idx: np.ndarray, acts: np.ndarray, cur: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Step envs ``idx`` (sorted) with ``acts``, writing their observations into ``cur``."""
+        return self.physics(idx, acts, cur)
+
+
+def _ant(envs: Sequence[gymnasium.Env]) -> LoopStep:
+    """``AntEnv.step`` of many envs (see ``fast_step``'s)."""
+    import mujoco
+
+    env, model = envs[0], envs[0].model
+    models, datas = [e.model for e in envs], [e.data for e in envs]
+    qposes, qvels = [d.qpos for d in datas], [d.qvel for d in datas]
+    ctrls, xposes, cfrcs = (
+        [d.ctrl for d in datas],
+        [d.xpos for d in datas],
+        [d.cfrc_ext for d in datas],
+    )
+    step, rne, n, dt, shape = (
+        mujoco.mj_step,
+        mujoco.mj_rnePostConstraint,
+        env.frame_skip,
+        env.dt,
+        (model.nu,),
+    )
+    k = len(envs)
+    qp, qv, cf = np.empty((k, model.nq)), np.empty((k, model.nv)), np.empty((k, model.nbody, 6))
+    x0, x1 = np.empty(k), np.empty(k)
+    w_fwd, w_ctrl, w_alive = env._forward_reward_weight, env._ctrl_cost_weight, env._healthy_reward
+    w_contact, (lo_c, hi_c), (lo_z, hi_z) = (
+        env._contact_cost_weight, env._contact_force_range, env._healthy_z_range)  # fmt: skip
+    body = model.body(env._main_body).id
+    skip = 2 * int(env._exclude_current_positions_from_observation)
+    stop, with_cfrc = env._terminate_when_unhealthy, env._include_cfrc_ext_in_observation
+
+    def physics(
+        idx: np.ndarray, acts: np.ndarray, cur: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        if acts.shape[1:] != shape:
+            raise ValueError(f"Action dimension mismatch. Expected {shape}, found {acts.shape[1:]}")
+        m = len(idx)
+        for j, i in enumerate(idx.tolist()):
+            xpos, data = xposes[i], datas[i]
+            x0[j] = xpos[body, 0]
+            ctrls[i][:] = acts[j]
+            step(models[i], data, n)
+            rne(models[i], data)
+            x1[j] = xpos[body, 0]
+            qp[j], qv[j], cf[j] = qposes[i], qvels[i], cfrcs[i]
+        q, v = qp[:m], qv[:m]
+        x_velocity = (x1[:m] - x0[:m]) / dt
+        contact = np.minimum(np.maximum(cf[:m], lo_c), hi_c)
+        parts = (q[:, skip:], v, contact[:, 1:].reshape(m, -1)) if with_cfrc else (q[:, skip:], v)
+        cur[idx] = np.concatenate(parts, axis=1)
+        # np.isfinite(state_vector()).all(), then z = state_vector()[2], as fast_step's
+        z = q[:, 2]
+        healthy = (
+            np.isfinite(q).all(axis=1) & np.isfinite(v).all(axis=1) & (lo_z <= z) & (z <= hi_z)
+        )
+        rewards = x_velocity * w_fwd + healthy * w_alive
+        costs = _ctrl_costs(w_ctrl, acts) + _ctrl_costs(w_contact, contact.reshape(m, -1))
+        return rewards - costs, ~healthy & bool(stop)
+
+    return LoopStep(envs, physics)
+
+
+def _builders() -> dict[type, Callable[[Sequence[gymnasium.Env]], BatchStep | LoopStep]]:
+    from gymnasium.envs.mujoco.ant_v5 import AntEnv
     from gymnasium.envs.mujoco.half_cheetah_v5 import HalfCheetahEnv
     from gymnasium.envs.mujoco.hopper_v5 import HopperEnv
     from gymnasium.envs.mujoco.walker2d_v5 import Walker2dEnv
 
     return {HalfCheetahEnv: _half_cheetah, HopperEnv: _hopper_or_walker,
-            Walker2dEnv: _hopper_or_walker}  # fmt: skip
+            Walker2dEnv: _hopper_or_walker, AntEnv: _ant}  # fmt: skip
 
 
-def batch_step(envs: Sequence[gymnasium.Env]) -> BatchStep | None:
+def batch_step(envs: Sequence[gymnasium.Env]) -> BatchStep | LoopStep | None:
     """The bit-identical batched ``step`` of these unwrapped envs, or None where there is none.
 
     All envs must be of one class, unrendered, on verified Gymnasium and MuJoCo releases, and
@@ -183,107 +270,3 @@ def batch_step(envs: Sequence[gymnasium.Env]) -> BatchStep | None:
     if any(e.model.nsensor for e in envs):
         return None
     return build(envs)
-
-
-def pending_steps(done_len: list[int], t_active: np.ndarray, horizon: int) -> float:
-    """The pairs the running episodes will still add, at the mean finished length.
-
-    ``done_len``: [sum, count] of the finished episodes' lengths; ``t_active``: the running
-    episodes' steps so far.  The sampler starts an episode only while steps + this < its quota,
-    so a batch overshoots ``min_steps`` by about one episode, not one per env.
-    """
-    mean_len = done_len[0] / done_len[1] if done_len[1] else horizon
-    return np.maximum(mean_len - t_active, 1.0).sum()
-
-
-Pieces = tuple[list[tuple[np.ndarray, np.ndarray, np.ndarray]],
-               list[tuple[int, int, bool, np.ndarray]]]  # fmt: skip
-
-
-def collect(step: BatchStep, envs: Sequence[gymnasium.Env], task: Any, actor: Any,
-            seq: np.random.SeedSequence, min_steps: int | None,
-            episodes: int | None) -> Pieces | None:  # fmt: skip
-    """``Sampler._collect`` with every lockstep's envs stepped by ``step``: the same pieces.
-
-    The same seeds, the same actor calls, and the same decisions at the same points: where
-    the one-by-one loop ends env i's episode at position j of a lockstep, it asks whether to
-    start another with the steps and step counters it has then (those of the envs before j
-    already advanced, the others not), and so does this.  Returns None, before stepping
-    anything, if the actor's first actions are not a float64 (k, act_dim) array: then the
-    sampler steps env by env (Gymnasium's control cost of other dtypes differs).
-    """
-    n_envs, horizon, obs_dim, act_dim = len(envs), task.horizon, task.obs_dim, task.act_dim
-    rng = np.random.default_rng(seq)
-    env_seeds = seq.spawn(1)[0].generate_state(n_envs)
-    # row i * horizon + t holds env i's step t
-    obs_buf = np.zeros((n_envs * horizon, obs_dim), np.float32)
-    act_buf = np.zeros((n_envs * horizon, act_dim), np.float64)
-    rew_buf = np.zeros(n_envs * horizon, np.float64)
-    base = np.arange(n_envs, dtype=np.int64) * horizon
-    cur = np.zeros((n_envs, obs_dim), np.float32)
-    t = np.zeros(n_envs, np.int64)
-    active = np.zeros(n_envs, bool)
-    out: list[tuple[int, int, bool, np.ndarray]] = []
-    pieces: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
-    done_len = [0, 0]
-    started = steps = 0
-
-    def want_more() -> bool:
-        if min_steps is None:
-            return started < episodes
-        return steps + pending_steps(done_len, t[active], horizon) < min_steps
-
-    def start(i: int, first: bool) -> None:
-        nonlocal started
-        obs, _ = envs[i].reset(seed=int(env_seeds[i]) if first else None)
-        step.load(i)
-        cur[i] = obs
-        t[i] = 0
-        active[i] = True
-        started += 1
-
-    def finish(i: int, n: int, term: bool) -> None:
-        rows = slice(i * horizon, i * horizon + n)
-        pieces.append((obs_buf[rows].copy(), act_buf[rows].copy(), rew_buf[rows].copy()))
-        out.append((i, n, term, cur[i].copy()))
-        active[i] = False
-        done_len[0] += n
-        done_len[1] += 1
-        if want_more():
-            start(i, first=False)
-
-    for i in range(n_envs):
-        if want_more():
-            start(i, first=True)
-    first, idx, at = True, np.flatnonzero(active), base[active]
-    while len(idx):
-        obs = cur[idx]
-        acts = actor(obs, rng)
-        if not (type(acts) is np.ndarray and acts.dtype == np.float64
-                and acts.shape == (len(idx), act_dim)):  # fmt: skip
-            if first:
-                return None
-            raise ValueError("the actor's actions changed type or shape within a batch")
-        first = False
-        ti = t[idx]
-        pos = at + ti
-        obs_buf[pos] = obs
-        act_buf[pos] = acts
-        rewards, terms = step(idx, acts, cur)
-        rew_buf[pos] = rewards
-        ends = np.flatnonzero(terms | (ti >= horizon - 1))
-        if not len(ends):  # the set of running envs is unchanged
-            t[idx] = ti + 1
-            steps += len(idx)
-            continue
-        # the one-by-one loop's order: envs before each ending one have advanced already
-        before, done_to = steps, 0
-        for j in ends.tolist():
-            t[idx[done_to : j + 1]] = ti[done_to : j + 1] + 1
-            done_to, steps = j + 1, before + j + 1
-            finish(int(idx[j]), int(ti[j]) + 1, bool(terms[j]))
-        t[idx[done_to:]] = ti[done_to:] + 1
-        steps = before + len(idx)
-        idx = np.flatnonzero(active)
-        at = base[idx]
-    return pieces, out

@@ -19,9 +19,10 @@ import numpy as np
 
 from imitate.registry.tasks import Task
 from imitate.sim.actor import Actor
-from imitate.sim.batch_step import batch_step, collect, pending_steps
+from imitate.sim.batch_step import batch_step
 from imitate.sim.envs import action_bounds, make_raw_env
 from imitate.sim.fast_step import fast_step
+from imitate.sim.lockstep import collect, pending_steps
 
 
 @dataclass(frozen=True, slots=True)

@@ -12,16 +12,22 @@ from imitate.sim.envs import make_raw_env
 from imitate.sim.rollout import Sampler
 
 pytestmark = pytest.mark.mujoco
-BATCHED = ("hopper", "walker", "halfcheetah")
+BATCHED = ("hopper", "walker", "halfcheetah", "ant")
 FIELDS = ("obs", "acts", "rewards", "time", "lengths", "terminated", "final_obs")
 
 
-def _same_physics(ref: gymnasium.Env, step, i: int) -> bool:
-    # the whole integration state, the solver's warm start included: what the next step reads
+def _state(env: gymnasium.Env) -> bytes:
     spec = mujoco.mjtState.mjSTATE_INTEGRATION
-    row = np.empty(mujoco.mj_stateSize(ref.model, spec))
-    mujoco.mj_getState(ref.model, ref.data, row, spec)
-    return row.tobytes() == step.sims.state[i].tobytes()
+    row = np.empty(mujoco.mj_stateSize(env.model, spec))
+    mujoco.mj_getState(env.model, env.data, row, spec)
+    return row.tobytes()
+
+
+def _same_physics(ref: gymnasium.Env, env: gymnasium.Env, step, i: int) -> bool:
+    # the whole integration state, the solver's warm start included: what the next step reads
+    # (mujoco.batch's row, or the env's own data where the step runs on it)
+    ours = step.sims.state[i].tobytes() if hasattr(step, "sims") else _state(env)
+    return _state(ref) == ours
 
 
 @pytest.mark.parametrize("name", BATCHED)
@@ -51,7 +57,7 @@ def test_every_step_of_every_env_matches_env_step(name):
             assert cur[i].tobytes() == o.astype(np.float32).tobytes(), (name, t, i)
             assert np.float64(rewards[j]).tobytes() == np.float64(r).tobytes(), (name, t, i)
             assert bool(terms[j]) == bool(term), (name, t, i)
-            assert _same_physics(refs[i], step, i), (name, t, i)
+            assert _same_physics(refs[i], envs[i], step, i), (name, t, i)
             falls += bool(term)
             if term or rng.random() < 0.002:
                 seeds[i] += 1
@@ -60,12 +66,14 @@ def test_every_step_of_every_env_matches_env_step(name):
     assert falls >= (5 if name != "halfcheetah" else 0), falls
 
 
-@pytest.mark.parametrize("name", ("hopper", "walker"))
+@pytest.mark.parametrize("name", ("hopper", "walker", "ant"))
 def test_the_healthy_checks_agree_with_env_step_at_their_edges(name):
     task = get_task(name)
     cases = {"fast joint": (-1, 150.0), "slow joint": (-1, -150.0), "just inside": (-1, 60.0),
              "nan": (0, np.nan), "inf": (2, np.inf), "low z": ("z", 0.05),
              "high z": ("z", 2.5), "bent": ("angle", 1.5)}  # fmt: skip
+    if name == "ant":  # z is qpos[2], and no angle is checked
+        del cases["bent"]
     refs = [make_raw_env(task) for _ in cases]
     envs = [make_raw_env(task) for _ in cases]
     for e in refs + envs:
@@ -74,7 +82,7 @@ def test_the_healthy_checks_agree_with_env_step_at_their_edges(name):
         for e in (refs[k], envs[k]):
             qpos, qvel = e.data.qpos.copy(), e.data.qvel.copy()
             if where == "z":
-                qpos[1] = value
+                qpos[1 if name != "ant" else 2] = value
             elif where == "angle":
                 qpos[2] = value
             else:
@@ -93,7 +101,7 @@ def test_the_healthy_checks_agree_with_env_step_at_their_edges(name):
             ended.add(label)
     # each check is reached from both sides: Hopper's state bound (Walker has none), z, angle
     expected = {"hopper": {"fast joint", "slow joint", "low z", "bent"},
-                "walker": {"low z", "high z", "bent"}}[name]  # fmt: skip
+                "walker": {"low z", "high z", "bent"}, "ant": {"high z"}}[name]  # fmt: skip
     assert ended == expected
 
 
@@ -128,7 +136,7 @@ def test_an_actor_that_returns_another_type_steps_one_by_one_with_the_same_numbe
 
 def test_no_batch_step_off_the_verified_path(monkeypatch):
     assert batch_step([make_raw_env(get_task("cartpole"))]) is None
-    assert batch_step([make_raw_env(get_task("ant"))]) is None  # its physics dominates
+    assert batch_step([make_raw_env(get_task("humanoid"))]) is None
     assert batch_step([]) is None
     mixed = [make_raw_env(get_task("hopper")), make_raw_env(get_task("walker"))]
     assert batch_step(mixed) is None
