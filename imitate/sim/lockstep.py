@@ -14,7 +14,8 @@ from typing import Any
 import gymnasium
 import numpy as np
 
-from imitate.sim.batch_step import BatchStep, LoopStep
+from imitate.sim.batch_step import BatchStep
+from imitate.sim.loop_step import LoopStep
 
 
 def pending_steps(done_len: list[int], t_active: np.ndarray, horizon: int) -> float:
