@@ -123,7 +123,7 @@ def test_value_obsnorm_starts_from_the_expert_pairs(cartpole_results, monkeypatc
     # obs-norm already holds every expert pair (Ho's vf.update_obsnorm), as the policy's does.
     seen = {}
 
-    def capture(state, sampler, cfg, seed, log, length_hint=0.0):
+    def capture(state, sampler, cfg, seed, log, length_hint=0.0, time_horizon=None):
         seen["value"] = state.value.obsnorm.count.item()
         seen["policy"] = state.policy.obsnorm.count.item()
         return state

@@ -25,6 +25,8 @@ from imitate.cli.options import (
     TaskArg,
     TensorBoardOpt,
     clean_errors,
+    expert_recipe,
+    expert_results,
     non_negative,
     positive,
     task_and_results,
@@ -113,18 +115,27 @@ def train_expert_cmd(
     force: RestartOpt = False,
     backend: BackendOpt = "gymnasium",
     tensorboard: TensorBoardOpt = None,
+    experts: ExpertsOpt = "ours",
 ) -> None:
     """Train TASK's expert with the paper's TRPO on the true reward (resumes if interrupted).
+
+    ``--experts paper-recipe`` trains it at the authors' expert settings (HalfCheetah, Hopper,
+    Walker: 1x50 leaky-ReLU nets on 2000-step episodes) into results/paper-recipe/.
 
     Example: ``imitate train-expert hopper``
     """
     t = task_with_budget(task, iterations, batch_size)
     task = t.name  # the registry's spelling (HalfCheetah -> halfcheetah)
     non_negative("--seed", seed)
+    if experts.lower() == "authors":
+        raise ImitateError(
+            f"the authors' experts are imported, not trained: `imitate import-expert {task}`"
+        )
+    results = expert_results(results, experts)
     from imitate.stages.expert import train_expert
 
     record = train_expert(t, results, seed, iterations, batch_size, set_ or [], force, backend,
-                          tensorboard=tensorboard)  # fmt: skip
+                          tensorboard=tensorboard, recipe=expert_recipe(experts))  # fmt: skip
     typer.echo(
         f"{task} expert: {record['mean']:.2f} +/- {record['std']:.2f} over {record['episodes']} "
         f"deterministic rollouts -> {results / 'experts' / task}"

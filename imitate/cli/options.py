@@ -25,18 +25,24 @@ ExpertsOpt = Annotated[
     str,
     typer.Option(
         "--experts",
-        help="Expert source: ours (results/) or authors (the paper's own experts, imported "
-        "into results/authors/ with its datasets and runs).",
-        metavar="ours|authors",
+        help="Expert source: ours (results/), authors (the paper's own experts, imported "
+        "into results/authors/ with its datasets and runs) or paper-recipe (ours trained at "
+        "the authors' expert settings, results/paper-recipe/).",
+        metavar="ours|authors|paper-recipe",
     ),
 ]
 
 
 def expert_results(results: Path, experts: str) -> Path:
-    """The results tree of ``--experts`` (``results`` for ours, ``results/authors`` for theirs)."""
+    """The results tree of ``--experts``: ``results`` for ours, ``results/SOURCE`` otherwise."""
     from imitate.registry.authors import source_results
 
     return source_results(results, experts.lower())
+
+
+def expert_recipe(experts: str) -> str:
+    """The recipe a source trains its experts with: ``paper`` for paper-recipe, else none."""
+    return "paper" if experts.lower() == "paper-recipe" else ""
 
 
 def task_and_results(task: str, seed: int, results: Path, experts: str) -> tuple[Task, Path]:

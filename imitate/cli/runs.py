@@ -21,6 +21,7 @@ from imitate.cli.options import (
     TrajectoriesOpt,
     clean_errors,
     describe_until,
+    expert_recipe,
     expert_results,
     non_negative,
     parse_sizes,
@@ -165,8 +166,14 @@ def run_all_cmd(
     from imitate.sweep import run_all as sweep
 
     base, results = results, expert_results(results, experts)
+    recipe = expert_recipe(experts)
 
     task_list = sweep.resolve_tasks(tasks)
+    if recipe:
+        from imitate.registry.authors import paper_recipe
+
+        for name in task_list:
+            paper_recipe(name)  # every task has one, or nothing starts
     algo_list = [a.strip() for a in algos.split(",") if a.strip()]
     if not algo_list:
         raise ImitateError("no algorithms given")
@@ -185,7 +192,7 @@ def run_all_cmd(
 
         reps()  # a bad $IMITATE_BOOTSTRAP_REPS is refused before the sweep, not after it
     if dry_run:
-        rows = sweep.dry_run(jobs_grid, results, preset)
+        rows = sweep.dry_run(jobs_grid, results, preset, recipe)
         typer.echo(f"{'task':12} {'algo':14} {'done':>5} {'stale':>6} {'pending':>8} {'failed':>7} "
                    f"{'env steps left':>15} {'core-h left':>11}  why stale")  # fmt: skip
         for r in rows:
@@ -223,7 +230,8 @@ def run_all_cmd(
     counts = sweep.sweep(task_list, algo_list, preset, results, ex, seeds, force, typer.echo,
                          backend, {"jobs": run_jobs, "executor": executor, "until": until,
                                    "fill": fill},
-                         stop_at, tensorboard, interleave, fill, size_list)  # fmt: skip
+                         stop_at, tensorboard, interleave, fill, size_list,
+                         recipe)  # fmt: skip
     from imitate.report.writer import paper_cells, write_report
 
     paper = {(p.task, p.trajectories, p.algo, float(p.causal_entropy)): p

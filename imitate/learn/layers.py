@@ -1,8 +1,9 @@
 """The building blocks of every net: the running standardiser, MLPs and their curvature products.
 
 ``mlp`` is Ho's ``FeedforwardNet`` of ``fc`` and ``nonlin`` layers (protocol §2): tanh
-for everything imitate trains; the authors' HalfCheetah, Hopper and Walker experts use leaky
-ReLU (slope 0.01, ``policyopt/nn.py``), which ``import-expert`` rebuilds.  ``ObsMap`` modules
+by default; the authors' HalfCheetah, Hopper and Walker experts use leaky ReLU (slope 0.01,
+``policyopt/nn.py``), which ``import-expert`` rebuilds and the paper's expert recipe trains
+(``--experts paper-recipe``).  ``ObsMap`` modules
 turn today's observation into the one an imported expert was trained on.
 """
 
@@ -109,19 +110,31 @@ def mlp_products(
 ) -> tuple[Callable[[torch.Tensor], torch.Tensor], Callable[[torch.Tensor], torch.Tensor]]:
     """J v and J^T u for the Jacobian J of ``net(x)`` with respect to ``net``'s parameters.
 
-    ``net`` is a tanh ``mlp`` (Linear and Tanh layers); parameter vectors are flat in
-    ``net.parameters()`` order.  Written out by hand (forward-mode tangents, then backprop)
-    because the Fisher products of TRPO's conjugate gradient are this sandwich J^T M J, and
-    autograd's double backward costs several times these few matrix products (benchmarks/).
+    ``net`` is an ``mlp`` (Linear layers with Tanh or LeakyReLU between); parameter vectors
+    are flat in ``net.parameters()`` order.  Written out by hand (forward-mode tangents, then
+    backprop) because the Fisher products of TRPO's conjugate gradient are this sandwich
+    J^T M J, and autograd's double backward costs several times these few matrix products
+    (benchmarks/).
     """
     lins = [m for m in net if isinstance(m, nn.Linear)]
-    if len(lins) != sum(1 for m in net if not isinstance(m, nn.Tanh)):
-        raise TypeError("mlp_products needs a Linear/Tanh network")
+    acts = [m for m in net if not isinstance(m, nn.Linear)]
+    leaky = bool(acts) and all(isinstance(m, nn.LeakyReLU) for m in acts)
+    if len(lins) != len(acts) + 1 or not (leaky or all(isinstance(m, nn.Tanh) for m in acts)):
+        raise TypeError("mlp_products needs a Linear/Tanh or Linear/LeakyReLU network")
     with torch.no_grad():
         ins = [x]  # the input of every linear layer
-        for lin in lins[:-1]:
-            ins.append(torch.tanh(torch.addmm(lin.bias, ins[-1], lin.weight.T)))
-        slopes = [1 - h * h for h in ins[1:]]  # tanh' at each hidden layer
+        if leaky:
+            slopes = []
+            for lin, act in zip(lins[:-1], acts, strict=True):
+                z = torch.addmm(lin.bias, ins[-1], lin.weight.T)
+                ins.append(act(z))
+                # the derivative at each hidden layer: 1 where z > 0, the slope elsewhere
+                slope = z.new_full((), act.negative_slope)
+                slopes.append(torch.where(z > 0, z.new_ones(()), slope))
+        else:
+            for lin in lins[:-1]:
+                ins.append(torch.tanh(torch.addmm(lin.bias, ins[-1], lin.weight.T)))
+            slopes = [1 - h * h for h in ins[1:]]  # tanh' at each hidden layer
     sizes = [(lin.weight.numel(), lin.bias.numel()) for lin in lins]
 
     @torch.no_grad()

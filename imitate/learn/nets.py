@@ -235,10 +235,10 @@ def _obs_map(name: str | None, obs_dim: int) -> ObsMap | None:
 class ValueNet(nn.Module):
     """V(s, t): standardised obs and t / horizon in, standardised target out (``rl.py:383``)."""
 
-    def __init__(self, obs_dim: int, hidden: tuple[int, ...] = (100, 100)):
+    def __init__(self, obs_dim: int, hidden: tuple[int, ...] = (100, 100), nonlin: str = "tanh"):
         super().__init__()
         self.obsnorm = Standardizer(obs_dim)
-        self.net = mlp(obs_dim + 1, tuple(hidden), 1)
+        self.net = mlp(obs_dim + 1, tuple(hidden), 1, nonlin)
         self.target_norm = Standardizer(1)
 
     def forward(self, obs: torch.Tensor, time_frac: torch.Tensor) -> torch.Tensor:

@@ -214,6 +214,7 @@ def train(
     seed: int,
     log: Callable[[TrainState, dict[str, float]], None],
     length_hint: float = 0.0,
+    time_horizon: int | None = None,
 ) -> TrainState:
     """Run TRPO iterations ``state.iteration .. cfg.iterations - 1`` (protocol §4 order).
 
@@ -222,9 +223,11 @@ def train(
     update the cost learner; refit V on the new reward.  Every batch is seeded by
     (seed, iteration), so resuming from a checkpoint reproduces an uninterrupted run.
     ``length_hint``: the previous batch's mean episode length (0: none), which only sizes
-    EnvPool's pool; each batch passes its own to the next.
+    EnvPool's pool; each batch passes its own to the next.  ``time_horizon``: V's time input is
+    t / it (``ValueFunc``'s ``time_scale``, the env's limit); default the sampler's episode cap.
     """
-    policy, value, cost, horizon = state.policy, state.value, state.cost, sampler.task.horizon
+    policy, value, cost = state.policy, state.value, state.cost
+    horizon = time_horizon or sampler.task.horizon
     if state.iteration == 0 and policy.obsnorm.count.item() == 0:
         # Experts: an extra batch only to initialise the obs-norm (protocol §8).
         init = sampler.sample(policy.actor(), seed=(seed, 0), min_steps=cfg.batch_size)

@@ -4,7 +4,8 @@ The files lie in ``imitate/registry/ho2016/`` unchanged, with the authors' licen
 ``README.md`` says where they came from.  ``import-expert`` rebuilds each snapshot as one of
 our policies (``imitate.stages.authors``).  A second expert source keeps its experts,
 datasets and runs in a results tree of its own, ``results/authors/``, so that nothing of ours
-is touched.
+is touched; a third, ``results/paper-recipe/``, holds our experts trained at the authors'
+recipe (``PAPER_RECIPES``), to tell whether our own stage 1 run their way gives their data.
 """
 
 from __future__ import annotations
@@ -12,9 +13,36 @@ from __future__ import annotations
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
+from typing import Any
 
-EXPERT_SOURCES = ("ours", "authors")
-"""``--experts``: our TRPO experts (``results/``), or the authors' (``results/authors/``)."""
+EXPERT_SOURCES = ("ours", "authors", "paper-recipe")
+"""``--experts``: our TRPO experts (``results/``), the authors' (``results/authors/``), or
+ours trained at the authors' recipe where it differs from the registry's
+(``results/paper-recipe/``; ``PAPER_RECIPES``)."""
+
+# The authors' HalfCheetah, Hopper and Walker experts (protocol §8, from the args stored in
+# each snapshot): 1x50 leaky-ReLU policy and value nets, GAE lambda .98, trained on 2000-step
+# episodes (``run_rl_mj.py --max_traj_len 2000``); gamma .995, max KL .01 and the 50,000-pair
+# batch as the registry's.  The snapshots do not store the CG damping (older code): 0.1, the
+# default of ``run_rl_mj.py``.  Iterations: the pipeline's snapshot + 1 (iter500, iter480).
+_RECIPE = {"hidden": (50,), "nonlin": "lrelu", "lam": 0.98, "max_traj_len": 2000,
+           "cg_damping": 0.1, "vf_cg_damping": 0.1}  # fmt: skip
+PAPER_RECIPES: dict[str, dict[str, Any]] = {
+    "halfcheetah": {**_RECIPE, "iterations": 501},
+    "hopper": {**_RECIPE, "iterations": 501},
+    "walker": {**_RECIPE, "iterations": 481},
+}
+"""Task -> the TRPO settings of the authors' expert, where they differ from the registry's."""
+
+
+def paper_recipe(task: str) -> dict[str, Any]:
+    """The authors' expert settings for ``task`` (``PAPER_RECIPES``), or a ValueError."""
+    if task not in PAPER_RECIPES:
+        raise ValueError(
+            f"{task} has no paper recipe: its authors' expert was trained at the registry's "
+            f"settings (recipes for {', '.join(PAPER_RECIPES)})"
+        )
+    return dict(PAPER_RECIPES[task])
 
 
 @dataclass(frozen=True)
@@ -62,4 +90,4 @@ def source_results(results: Path, experts: str) -> Path:
     """The results tree of an expert source: ``results`` itself for ours."""
     if experts not in EXPERT_SOURCES:
         raise ValueError(f"unknown expert source {experts!r} (one of {', '.join(EXPERT_SOURCES)})")
-    return results if experts == "ours" else results / "authors"
+    return results if experts == "ours" else results / experts

@@ -12,6 +12,9 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+NONLINS = ("tanh", "lrelu")
+"""Hidden nonlinearities: ``learn.layers.mlp``'s (kept here so the registry imports no torch)."""
+
 
 @dataclass(frozen=True, slots=True)
 class TRPOConfig:
@@ -51,6 +54,13 @@ class TRPOConfig:
     """Causal-entropy weight: reward bonus -lambda log pi(a|s) (``--policy_ent_reg``)."""
     bootstrap_truncation: bool = False
     """Bootstrap V at the episode cap; the paper treats the cap as terminal (``rl.py:247``)."""
+    nonlin: str = "tanh"
+    """Policy and value hidden nonlinearity: tanh, or ``lrelu`` (slope 0.01), the authors'
+    HalfCheetah, Hopper and Walker experts' (``--policy_hidden_spec``; protocol §8)."""
+    max_traj_len: int = 0
+    """Episode cap while training (``run_rl_mj.py --max_traj_len``); 0: the task's horizon.
+    V's time input stays t / the task's horizon (``ValueFunc``'s ``time_scale``), and the
+    evaluation runs on the task's horizon."""
 
     def __post_init__(self) -> None:
         if self.iterations <= 0:
@@ -67,6 +77,10 @@ class TRPOConfig:
             raise ValueError(f"hidden layer widths must be positive, got {list(self.hidden)}")
         if not (0 <= self.gamma <= 1 and 0 <= self.lam <= 1):
             raise ValueError(f"gamma and lam must be in [0, 1], got {self.gamma} and {self.lam}")
+        if self.nonlin not in NONLINS:
+            raise ValueError(f"unknown nonlinearity {self.nonlin!r} (one of {', '.join(NONLINS)})")
+        if self.max_traj_len < 0:
+            raise ValueError(f"max_traj_len must be >= 0 (0: the task's), got {self.max_traj_len}")
 
     @property
     def env_steps(self) -> int:

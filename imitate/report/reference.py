@@ -145,10 +145,13 @@ def _fmt(df: pd.DataFrame) -> pd.DataFrame:
     return out
 
 
-def authors_experts_table(t3_authors: pd.DataFrame, t3_ours: pd.DataFrame) -> pd.DataFrame:
+def authors_experts_table(
+    t3_authors: pd.DataFrame, t3_ours: pd.DataFrame, source: str = "authors' experts"
+) -> pd.DataFrame:
     """Table 3 on the authors' experts, beside ours on our experts and the paper, cell by cell.
 
     Both inputs are ``with_scaled(table3(...))`` frames; only cells run on the authors' data.
+    ``source`` names the first frame's experts in the column heads (another expert source).
     """
     from imitate.report.tables import pm
 
@@ -160,11 +163,11 @@ def authors_experts_table(t3_authors: pd.DataFrame, t3_ours: pd.DataFrame) -> pd
         ours_in = None if o is None or not o.runs else abs(o["mean"] - r.paper_mean) <= r.band
         rows.append({
             "task": r.task, "k": r.trajectories, "algo": r.algo,
-            "on the authors' experts": f"{pm(r.mean, r.std)} [{r.runs}]",
+            f"on the {source}": f"{pm(r.mean, r.std)} [{r.runs}]",
             "on ours": "not run" if o is None or not o.runs else f"{pm(o['mean'], o['std'])} "
                        f"[{o.runs}]",
             "paper": pm(r.paper_mean, r.paper_std), "band": f"± {r.band:,.1f}",
-            "in band (authors' experts)": "yes" if abs(r.mean - r.paper_mean) <= r.band else "NO",
+            f"in band ({source})": "yes" if abs(r.mean - r.paper_mean) <= r.band else "NO",
             "in band (ours)": "—" if ours_in is None else ("yes" if ours_in else "NO"),
         })  # fmt: skip
     return pd.DataFrame(rows)
@@ -178,24 +181,26 @@ def authors_sections(results: Path, t3_ours: pd.DataFrame, ours_runs: pd.DataFra
     from imitate.report.tables import collect, table1, table3, write_table
 
     lines: list[str] = []
-    root = results / "authors"
-    if (root / "runs").is_dir():
-        got = collect(root).runs
-        runs = got[got.stale == ""].reset_index(drop=True)
+    sources = (
+        ("authors", "authors' experts", "table3_authors_experts", "Table 3 on the authors' experts",
+         "The same algorithms, budgets and evaluation, on datasets sampled by our pool (the "
+         "paper's rule) from the authors' own expert snapshots (`imitate import-expert`, "
+         "`run-all --experts authors`, `results/authors/`), beside our runs on our experts and "
+         "the paper. [n] is the number of runs."),
+        ("paper-recipe", "paper-recipe experts", "table3_paper_recipe",
+         "Table 3 on our experts at the authors' recipe",
+         "The same grid on datasets of our experts trained the authors' way (`--experts "
+         "paper-recipe`, `results/paper-recipe/`; docs/protocol.md §8), beside our runs on the "
+         "registry's experts and the paper. [n] is the number of runs."),
+    )  # fmt: skip
+    for tree, source, name, heading, text in sources:
+        root = results / tree
+        got = collect(root).runs if (root / "runs").is_dir() else None
+        runs = got[got.stale == ""].reset_index(drop=True) if got is not None else []
         if len(runs):
-            t3a = with_scaled(table3(runs), table1(root))
-            md = write_table(out, "table3_authors_experts", authors_experts_table(t3a, t3_ours))
-            lines += [
-                "## Table 3 on the authors' experts",
-                "",
-                "The same algorithms, budgets and evaluation, on datasets sampled by our pool "
-                "(the paper's rule) from the authors' own expert snapshots "
-                "(`imitate import-expert`, `run-all --experts authors`, `results/authors/`), "
-                "beside our runs on our experts and the paper. [n] is the number of runs.",
-                "",
-                md,
-                "",
-            ]
+            t3 = with_scaled(table3(runs), table1(root))
+            md = write_table(out, name, authors_experts_table(t3, t3_ours, source))
+            lines += [f"## {heading}", "", text, "", md, ""]
     ref = authors_runs()
     paper = paper_cells()
     check = reference_check(ref, paper)

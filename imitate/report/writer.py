@@ -26,7 +26,7 @@ from imitate.registry.tasks import TASKS
 from imitate.report import aggregate
 from imitate.report.accounting import cost_by_cpu, cost_table, in_flight_table, sweeps_table
 from imitate.report.bands import outside_band_table
-from imitate.report.components import components_table
+from imitate.report.components import components_sections
 from imitate.report.curves import budget_curves, budget_table
 from imitate.report.figures import budget_figure_files, figures, save_figure
 from imitate.report.reference import authors_sections
@@ -106,22 +106,6 @@ def _table_or_none(out: Path, name: str, df: pd.DataFrame, none: str) -> str:
     for ext in ("md", "csv", "tex"):
         (out / f"{name}.{ext}").unlink(missing_ok=True)
     return none
-
-
-def _components_section(results: Path, out: Path) -> list[str]:
-    table = components_table(results)
-    if not len(table):
-        return []
-    return [
-        "## Reward components of the locomotion GAIL cells, beside their expert's",
-        "",
-        "Per episode, the env's own reward terms (Gymnasium's `info`), summed and averaged, and "
-        "the share of action components outside the action bounds (`imitate components`; "
-        "the expert acts stochastically, as when it made its dataset, a run by its mean):",
-        "",
-        write_table(out, "components", table),
-        "",
-    ]
 
 
 def write_report(results: Path, out: Path | None = None, root: str = "runs") -> dict[str, Any]:
@@ -233,7 +217,7 @@ def write_report(results: Path, out: Path | None = None, root: str = "runs") -> 
         md_far,
         "",
         *authors_sections(results, t3, runs, out),
-        *_components_section(results, out),
+        *components_sections(results, out),
         "## Table 1: environments, random and expert performance",
         "",
         "As in the paper, the expert column is the return of the stored dataset's trajectories "

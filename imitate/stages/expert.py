@@ -18,6 +18,7 @@ import torch
 from imitate.learn.costs import EnvReward
 from imitate.learn.nets import ValueNet, make_policy
 from imitate.learn.trpo import TrainState
+from imitate.registry.authors import paper_recipe
 from imitate.registry.config import TRPOConfig, apply_overrides, to_dict
 from imitate.registry.tasks import Task
 from imitate.sim.samplers import sampler_config
@@ -62,17 +63,28 @@ def expert_config(
     iterations: int | None = None,
     batch_size: int | None = None,
     overrides: list[str] | None = None,
+    recipe: str = "",
 ) -> TRPOConfig:
-    """The paper's expert TRPO settings for ``task`` (protocol §8), optionally changed."""
-    cfg = TRPOConfig(
-        iterations=task.expert_iters if iterations is None else iterations,
-        batch_size=task.expert_batch if batch_size is None else batch_size,
-        hidden=task.expert_hidden,
-        lam=task.expert_lam,
-        cg_damping=task.expert_cg_damping,
-        vf_cg_damping=task.expert_cg_damping,
-    )
-    return apply_overrides(cfg, overrides or [])
+    """The registry's expert TRPO settings for ``task`` (protocol §8), optionally changed.
+
+    ``recipe="paper"``: the authors' own expert settings where they differ from the registry's
+    (``registry.authors.PAPER_RECIPES``: HalfCheetah, Hopper, Walker), before ``iterations``,
+    ``batch_size`` and ``overrides``.
+    """
+    settings: dict[str, Any] = {
+        "iterations": task.expert_iters, "batch_size": task.expert_batch,
+        "hidden": task.expert_hidden, "lam": task.expert_lam,
+        "cg_damping": task.expert_cg_damping, "vf_cg_damping": task.expert_cg_damping,
+    }  # fmt: skip
+    if recipe == "paper":
+        settings.update(paper_recipe(task.name))
+    elif recipe:
+        raise ValueError(f"unknown expert recipe {recipe!r} (paper, or none: the registry's)")
+    if iterations is not None:
+        settings["iterations"] = iterations
+    if batch_size is not None:
+        settings["batch_size"] = batch_size
+    return apply_overrides(TRPOConfig(**settings), overrides or [])
 
 
 def train_expert(
@@ -86,14 +98,16 @@ def train_expert(
     backend: str = "gymnasium",
     stop: Callable[[], bool] | None = None,
     tensorboard: Path | None = None,
+    recipe: str = "",
 ) -> dict[str, Any]:
     """Train (or resume, or skip if done) ``task``'s expert; returns its ``eval.json`` record.
 
     ``stop`` is asked after every iteration (``run_trpo``); experts keep their checkpoints.
     ``tensorboard``: a root directory; the expert's scalars go to ``ROOT/experts/TASK``.
+    ``recipe``: ``expert_config``'s (``paper``: the authors' settings).
     """
     torch.set_num_threads(1)
-    cfg = expert_config(task, iterations, batch_size, overrides)
+    cfg = expert_config(task, iterations, batch_size, overrides, recipe)
     sampling = sampler_config(task, backend)
     config = {
         "task": task.name,
@@ -106,8 +120,8 @@ def train_expert(
     }
     out = expert_dir(results, task.name)
     torch.manual_seed(seed)
-    policy = make_policy(task.obs_dim, task.act_dim, task.discrete, cfg.hidden)
-    state = TrainState(policy, ValueNet(task.obs_dim, cfg.hidden), EnvReward())
+    policy = make_policy(task.obs_dim, task.act_dim, task.discrete, cfg.hidden, cfg.nonlin)
+    state = TrainState(policy, ValueNet(task.obs_dim, cfg.hidden, cfg.nonlin), EnvReward())
     board = tensorboard / out.relative_to(results) if tensorboard is not None else None
     return run_trpo(out, task, state, cfg, sampling, seed, config, f"expert {task.name}", force,
                     stop=stop, tensorboard=board)  # fmt: skip

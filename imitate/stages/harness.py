@@ -9,6 +9,7 @@ writes, locks and the staleness rule live below it, in the torch-free ``runs``.
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import time
 import warnings
@@ -208,7 +209,8 @@ def run_trpo(
             CSVLog(out / "progress.csv", rows),
             CSVLog(out / "timing.csv", timing),
         )
-        sampler = make_sampler(task, sampling.num_envs, sampling.backend)
+        capped = dataclasses.replace(task, horizon=cfg.max_traj_len) if cfg.max_traj_len else task
+        sampler = make_sampler(capped, sampling.num_envs, sampling.backend)
         scorer = make_sampler(task, backend=sampling.backend) if budget_every > 0 else None
         board = TensorBoardLog(tensorboard) if tensorboard is not None else None
         saved = [time.monotonic()]  # when the last checkpoint was written
@@ -250,12 +252,14 @@ def run_trpo(
             # starts from the one its checkpoint's last row recorded, as train() left it.
             hint = float(rows[-1]["length_mean"]) if rows else 0.0
             try:
-                train(state, sampler, cfg, seed, log, length_hint=hint)
+                train(state, sampler, cfg, seed, log, length_hint=hint, time_horizon=task.horizon)
             finally:
                 if board is not None:
                     board.close()
         save_policy(out / "policy.pt", state.policy, task)
         t0 = time.perf_counter()
+        if capped is not task:  # trained longer (protocol §8), evaluated on the task's horizon
+            sampler = make_sampler(task, sampling.num_envs, sampling.backend)
         ev = evaluate(sampler, state.policy.actor(deterministic=True), task.eval_trajs, seed)
         train_s = float(sum(t["sample_s"] + t["update_s"] for t in timing))
         # Wall times apart from eval.json, so that eval.json is a pure function of the seed.

@@ -141,7 +141,7 @@ def run(
         config = {**config, "bc": to_dict(bc), "sampler": to_dict(sampling)}
         return _run_bc(out, task, demos, seed, config, bc, sampling, force, board)
     cfg = imitation_config(task, iterations, batch_size, causal_entropy, overrides)
-    policy = make_policy(task.obs_dim, task.act_dim, task.discrete, cfg.hidden)
+    policy = make_policy(task.obs_dim, task.act_dim, task.discrete, cfg.hidden, cfg.nonlin)
     policy.obsnorm.update(demos.obs)  # --obsnorm_mode expertdata (protocol §2)
     if algo == "gail":  # its discriminator's settings, recorded whole
         config["gail"] = to_dict(GAILConfig())
@@ -152,7 +152,7 @@ def run(
                            f"{e}") from None  # fmt: skip
     if not spec.in_paper:  # a plug-in: its every reward is checked before TRPO uses it
         cost = CheckedCost(cost, spec.ref or algo)
-    value = ValueNet(task.obs_dim, cfg.hidden)
+    value = ValueNet(task.obs_dim, cfg.hidden, cfg.nonlin)
     # Ho's imitate_mj.py seeds the value function's obs-norm with the expert observations too
     # (``vf.update_obsnorm``, --obsnorm_mode expertdata).
     value.obsnorm.update(demos.obs)

@@ -59,7 +59,7 @@ def execute(
             seed = recorded_seed(out, job.seed)  # resume an expert at the seed it was made with
             record = train_expert(get_task(job.task), results, seed, job.iterations,
                                   job.batch_size, backend=job.backend,
-                                  stop=stop, tensorboard=board)  # fmt: skip
+                                  stop=stop, tensorboard=board, recipe=job.recipe)  # fmt: skip
         else:
             from imitate.stages.imitation import run
 

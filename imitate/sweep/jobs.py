@@ -95,6 +95,8 @@ class Job:
     """``--tensorboard`` root: the job's scalars go under it, at its results path."""
     algo_ref: str = ""
     """A plug-in's ``MODULE:CLASS`` (or entry-point name); ``algo`` is then its ``name``."""
+    recipe: str = ""
+    """An expert's ``expert_config`` recipe: ``paper`` (``--experts paper-recipe``), or none."""
 
     @property
     def label(self) -> str:
@@ -224,9 +226,19 @@ def interleave(jobs: list[Job]) -> list[Job]:
     return sorted(jobs, key=rank)
 
 
-def expert_job(task: str, preset: str, backend: str = "gymnasium") -> Job:
-    """The expert a task needs (paper budget, except ``smoke``: 3 iterations of 500 pairs)."""
+def expert_job(task: str, preset: str, backend: str = "gymnasium", recipe: str = "") -> Job:
+    """The expert a task needs (paper budget, except ``smoke``: 3 iterations of 500 pairs).
+
+    ``recipe="paper"``: the authors' expert settings (``PAPER_RECIPES``), their iterations
+    included.
+    """
     budget = get_preset(preset).expert
     if budget is not None:
-        return Job("expert", task, iterations=budget[0], batch_size=budget[1], backend=backend)
-    return Job("expert", task, backend=backend)
+        return Job("expert", task, iterations=budget[0], batch_size=budget[1], backend=backend,
+                   recipe=recipe)  # fmt: skip
+    if recipe == "paper":
+        from imitate.registry.authors import paper_recipe
+
+        return Job("expert", task, iterations=paper_recipe(task)["iterations"], backend=backend,
+                   recipe=recipe)  # fmt: skip
+    return Job("expert", task, backend=backend, recipe=recipe)

@@ -120,19 +120,19 @@ def ensure_dataset(task: str, results: Path, backend: str = "gymnasium") -> None
                 workers=sampling.get("workers"))  # fmt: skip
 
 
-def dry_run(jobs: list[Job], results: Path, preset: str) -> list[dict[str, Any]]:
+def dry_run(jobs: list[Job], results: Path, preset: str, recipe: str = "") -> list[dict[str, Any]]:
     """``jobstate.dry_run``, with the finished runs a sweep would redo counted as stale.
 
     A sweep resamples a dataset before the grid runs when it is of an earlier expert, or of an
-    expert still training on (a raised registry budget).
+    expert still training on (a raised registry budget).  ``recipe``: the experts' (``sweep``).
     """
     resample = {}
     for t in dict.fromkeys(j.task for j in jobs):
-        pending = status(expert_job(t, preset), results) != "done"
+        pending = status(expert_job(t, preset, recipe=recipe), results) != "done"
         why = dataset_staleness(t, results, expert_pending=pending)
         if why not in (None, "no dataset"):
             resample[t] = f"dataset resampled first ({why})"
-    return jobstate_dry_run(jobs, results, preset, resample)
+    return jobstate_dry_run(jobs, results, preset, resample, recipe)
 
 
 def sweep(
@@ -151,6 +151,7 @@ def sweep(
     interleaved: bool = False,
     fill: bool = False,
     sizes: list[int] | None = None,
+    recipe: str = "",
 ) -> dict[str, int]:
     """Run the whole pipeline for the grid; returns counts of done / failed / locked jobs.
 
@@ -161,6 +162,7 @@ def sweep(
     (``stopped``), for the next invocation to resume; with ``fill`` jobs are started until
     ``until`` whether or not they can finish (every core busy to the end).  ``interleaved`` runs
     the grid in the order of ``interleave``; ``sizes`` keeps only those dataset sizes (``grid``).
+    ``recipe``: the missing experts' (``expert_job``; ``paper``: ``--experts paper-recipe``).
     """
     runs = grid(tasks, algos, preset, seeds, backend, sizes)
     if interleaved:
@@ -198,7 +200,7 @@ def sweep(
         speed = f", {rate:,.0f} env steps/s overall" if rate > 0 else ""  # BC trains on no env
         report(f"[{finished}/{total}] {job.label}: {msg} ({res['wall_s']:.0f}s{speed})")
 
-    experts = [dataclasses.replace(expert_job(t, preset, backend),
+    experts = [dataclasses.replace(expert_job(t, preset, backend, recipe),
                                    tensorboard=str(tensorboard) if tensorboard else None)
                for t in tasks]  # fmt: skip
     todo_experts = [j for j in experts if status(j, results) != "done"]
@@ -217,7 +219,7 @@ def sweep(
             executor(todo_experts, results, False, done, deadline)
         ready = set()
         for t in tasks:
-            if status(expert_job(t, preset), results) == "done":
+            if status(expert_job(t, preset, recipe=recipe), results) == "done":
                 try:
                     ensure_dataset(t, results, backend)
                     ready.add(t)

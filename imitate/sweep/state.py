@@ -200,8 +200,9 @@ def _progress_rows(out: Path) -> int:
 
 
 def dry_run(
-    jobs: list[Job], results: Path, preset: str, resample: dict[str, str] | None = None
-) -> list[dict[str, Any]]:
+    jobs: list[Job], results: Path, preset: str, resample: dict[str, str] | None = None,
+    recipe: str = "",
+) -> list[dict[str, Any]]:  # fmt: skip
     """Per task and algorithm of ``jobs`` (a ``grid``): state counts and what is still to do.
 
     ``env_steps_left`` counts only what a run in flight has still to do (it resumes from its
@@ -209,7 +210,8 @@ def dry_run(
     measured pace (``estimate_seconds``) of the jobs that have a measurement (``unestimated``
     counts those without one).  Then a row for each task's expert, if ``preset``'s
     is not done.  ``resample``: task -> why its dataset is resampled before the grid runs; its
-    finished runs count as stale, for that reason (``sweep.dry_run``).
+    finished runs count as stale, for that reason (``sweep.dry_run``).  ``recipe``: the
+    experts' (``expert_job``).
     """
     rows: dict[tuple[str, str], dict[str, Any]] = {}
     tasks = list(dict.fromkeys(j.task for j in jobs))
@@ -241,7 +243,7 @@ def dry_run(
         else:
             row["core_h_left"] += est / 3600
     for t in tasks:
-        ej = expert_job(t, preset)
+        ej = expert_job(t, preset, recipe=recipe)
         if status(ej, results) != "done":
             out = ej.out_dir(results)
             left = max(ej.env_steps - _steps_trained(out), 0)  # it resumes

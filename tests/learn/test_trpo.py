@@ -227,10 +227,11 @@ def test_numpy_actor_matches_torch_forward(rng, discrete):
         np.testing.assert_allclose(out, params[:, :3], rtol=1e-4, atol=1e-5)
 
 
+@pytest.mark.parametrize("nonlin", ["tanh", "lrelu"])
 @pytest.mark.parametrize("discrete", [False, True])
-def test_closed_form_fisher_product_equals_autograd_hessian(rng, discrete):
+def test_closed_form_fisher_product_equals_autograd_hessian(rng, discrete, nonlin):
     torch.manual_seed(0)
-    pol = make_policy(3, 2, discrete, hidden=(5, 4)).double()
+    pol = make_policy(3, 2, discrete, hidden=(5, 4), nonlin=nonlin).double()
     with torch.no_grad():  # non-trivial output layer, log-std and obs-norm
         for p in pol.parameters():
             p.copy_(torch.tensor(rng.standard_normal(p.shape)))
@@ -246,9 +247,10 @@ def test_closed_form_fisher_product_equals_autograd_hessian(rng, discrete):
         np.testing.assert_allclose(closed(v).numpy(), reference(v).numpy(), rtol=1e-9, atol=1e-12)
 
 
-def test_closed_form_value_change_product_equals_autograd_hessian(rng):
+@pytest.mark.parametrize("nonlin", ["tanh", "lrelu"])
+def test_closed_form_value_change_product_equals_autograd_hessian(rng, nonlin):
     torch.manual_seed(0)
-    value = ValueNet(3, hidden=(6, 5)).double()
+    value = ValueNet(3, hidden=(6, 5), nonlin=nonlin).double()
     with torch.no_grad():
         for p in value.net.parameters():
             p.copy_(torch.tensor(rng.standard_normal(p.shape)))

@@ -11,10 +11,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from typer.testing import CliRunner
 
+from imitate.cli.app import app
+from imitate.registry.config import TRPOConfig
 from imitate.registry.tasks import TASKS
 from imitate.sim.rollout import Sampler, evaluate
-from imitate.stages.expert import load_policy, train_expert
+from imitate.stages.expert import expert_config, load_policy, train_expert
 from imitate.store.runs import ImitateError
 
 
@@ -284,3 +287,142 @@ def test_a_run_resumed_on_another_cpu_says_so_where_its_lineage_is_shown():
     # entries from before revisions were recorded are left out; no history is an empty string
     assert describe([{"from_iteration": 0}, history[0]]) == "161413a from 0"
     assert describe([]) == ""
+
+
+# The authors' expert recipe: a third expert source (--experts paper-recipe).
+
+runner = CliRunner()
+
+
+def _one_line_error(args, match):
+    result = runner.invoke(app, args)
+    lines = [line for line in result.output.splitlines() if line.strip()]
+    assert result.exit_code == 1 and "Traceback" not in result.output, result.output
+    assert len(lines) == 1 and lines[0].startswith("error:") and match in lines[0], result.output
+
+
+def test_the_recipe_is_the_authors_expert_settings_and_ours_are_untouched():
+    # protocol §8: 1x50 leaky-ReLU nets, GAE lambda .98, 2000-step episodes, iter500/iter480
+    cfg = expert_config(TASKS["halfcheetah"], recipe="paper")
+    assert (cfg.hidden, cfg.nonlin, cfg.lam, cfg.max_traj_len) == ((50,), "lrelu", 0.98, 2000)
+    assert (cfg.iterations, cfg.batch_size, cfg.gamma, cfg.max_kl) == (501, 50000, 0.995, 0.01)
+    assert (cfg.cg_damping, cfg.vf_cg_damping) == (0.1, 0.1)
+    assert expert_config(TASKS["hopper"], recipe="paper").iterations == 501
+    assert expert_config(TASKS["walker"], recipe="paper").iterations == 481
+    # the command line's budget still wins over the recipe's
+    assert expert_config(TASKS["walker"], 3, 2000, recipe="paper").iterations == 3
+    assert expert_config(TASKS["halfcheetah"]) == TRPOConfig(
+        iterations=501, batch_size=50000, hidden=(64, 64), lam=0.97, cg_damping=0.1,
+        vf_cg_damping=0.1)  # fmt: skip
+    with pytest.raises(ValueError, match="ant has no paper recipe"):
+        expert_config(TASKS["ant"], recipe="paper")
+    with pytest.raises(ValueError, match="unknown expert recipe"):
+        expert_config(TASKS["hopper"], recipe="v0")
+
+
+def test_a_leaky_relu_expert_learns_to_balance(tmp_path):
+    # GIVEN the recipe's nets (1x50 leaky ReLU, policy and value) on CartPole, WHEN trained by
+    # the same TRPO with its closed-form curvature products, THEN it learns as the tanh one does
+    record = train_expert(TASKS["cartpole"], tmp_path, seed=0, iterations=30,
+                          overrides=["nonlin=lrelu", "hidden=50"])  # fmt: skip
+    assert record["mean"] >= 195
+    progress = (tmp_path / "experts/cartpole/progress.csv").read_text().splitlines()
+    first, last = (float(line.split(",")[3]) for line in (progress[1], progress[-1]))
+    assert last > 4 * first
+    policy, _ = load_policy(tmp_path / "experts/cartpole/policy.pt", TASKS["cartpole"])
+    assert policy.nonlin == "lrelu" and policy.hidden == (50,)
+
+
+@pytest.mark.mujoco
+def test_train_expert_paper_recipe_trains_on_2000_step_episodes_in_its_own_tree(tmp_path):
+    result = runner.invoke(app, ["train-expert", "halfcheetah", "--experts", "paper-recipe",
+                                 "--iterations", "1", "--batch-size", "3000",
+                                 "--results", str(tmp_path)])  # fmt: skip
+    assert result.exit_code == 0, result.output
+    out = tmp_path / "paper-recipe/experts/halfcheetah"
+    assert not (tmp_path / "experts").exists()  # ours untouched
+    config = json.loads((out / "config.json").read_text())
+    trpo = config["trpo"]
+    assert (trpo["hidden"], trpo["nonlin"], trpo["max_traj_len"], trpo["lam"]) == (
+        [50], "lrelu", 2000, 0.98)  # fmt: skip
+    # HalfCheetah never terminates: every training episode runs to the recipe's 2000 steps...
+    row = (out / "progress.csv").read_text().splitlines()
+    header = row[0].split(",")
+    assert float(row[1].split(",")[header.index("length_mean")]) == 2000
+    # ...and the evaluation to the task's 1000 (today's env, as the authors sampled their data)
+    record = json.loads((out / "eval.json").read_text())
+    assert len(record["returns"]) == 50 and set(record["lengths"]) == {1000}
+    policy, _ = load_policy(out / "policy.pt", TASKS["halfcheetah"])
+    assert policy.nonlin == "lrelu" and np.isfinite(record["mean"])
+
+
+def test_run_all_dry_run_plans_the_recipe_expert_at_its_iterations(tmp_path):
+    result = runner.invoke(app, ["run-all", "--experts", "paper-recipe", "--tasks", "walker",
+                                 "--algos", "bc", "--preset", "paper", "--dry-run",
+                                 "--results", str(tmp_path)])  # fmt: skip
+    assert result.exit_code == 0, result.output
+    assert "walker" in result.output and "expert" in result.output
+    assert f"{481 * 50000:,}" in result.output  # the recipe's 481 iterations, not the registry's
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["train-expert", "ant", "--experts", "paper-recipe"], "ant has no paper recipe"),
+        (["train-expert", "cartpole", "--experts", "authors"], "imitate import-expert cartpole"),
+        (["run-all", "--experts", "paper-recipe", "--tasks", "hopper,ant", "--dry-run"],
+         "ant has no paper recipe"),
+        (["train-expert", "hopper", "--set", "nonlin=relu"], "unknown nonlinearity 'relu'"),
+        (["train-expert", "hopper", "--set", "max_traj_len=-5"], "max_traj_len must be >= 0"),
+        (["train-expert", "hopper", "--experts", "theirs"], "unknown expert source 'theirs'"),
+    ],
+)  # fmt: skip
+def test_recipe_bad_input_is_one_line(tmp_path, args, message):
+    _one_line_error([*args, "--results", str(tmp_path)], message)
+
+
+def test_the_report_sets_the_three_experts_side_by_side(tmp_path):
+    from imitate.report.components import recipe_table
+    from imitate.stages.components import write_components
+
+    def expert(tree, det, stoch, outside, trpo=None):
+        out = tmp_path / tree / "experts/halfcheetah"
+        out.mkdir(parents=True)
+        (out / "eval.json").write_text(json.dumps({"mean": det, "std": 100.0}))
+        write_components(out, {"episodes": 5, "deterministic": False, "returns": [stoch] * 5,
+                               "lengths": [1000] * 5, "terms": {}, "outside_bounds": outside,
+                               "mean_abs_action": 0.7})  # fmt: skip
+        if trpo is not None:
+            (out / "config.json").write_text(json.dumps({"trpo": trpo}))
+
+    assert recipe_table(tmp_path).empty  # no paper-recipe expert yet: no rows
+    expert("", 5000.0, 4700.0, 0.37, {"hidden": [64, 64]})
+    expert("authors", 4500.0, 3960.0, 0.27)
+    expert("paper-recipe", 4000.0, 3600.0, 0.30, {"hidden": [50], "nonlin": "lrelu"})
+    table = recipe_table(tmp_path)
+    assert list(table.expert) == ["ours", "authors'", "paper recipe"]
+    assert list(table.net) == ["64-64 tanh", "50 lrelu", "50 lrelu"]
+    assert list(table.deterministic) == ["5,000 ± 100", "4,500 ± 100", "4,000 ± 100"]
+    assert list(table.kept) == ["94%", "88%", "90%"]
+    assert list(table["outside bounds"]) == ["37%", "27%", "30%"]
+
+
+@pytest.mark.mujoco
+def test_the_pipeline_on_paper_recipe_experts_reaches_the_report(cartpole_results):
+    # GIVEN a recipe expert, its dataset, a BC run and its expert's components (tiny budgets),
+    # WHEN the report is written, THEN it has Table 3 on those experts and the recipe table
+    tree = ["--experts", "paper-recipe", "--results", str(cartpole_results)]
+    for args in (["train-expert", "halfcheetah", "--iterations", "1", "--batch-size", "2000"],
+                 ["sample-data", "halfcheetah", "--trajectories", "4"],
+                 ["run", "bc", "halfcheetah", "--trajectories", "4", "--iterations", "20"],
+                 ["components", "halfcheetah", "--episodes", "1"]):  # fmt: skip
+        result = runner.invoke(app, [*args, *tree])
+        assert result.exit_code == 0, (args, result.output)
+    assert not (cartpole_results / "experts/halfcheetah").exists()  # ours untouched
+    result = runner.invoke(app, ["report", "--results", str(cartpole_results)])
+    assert result.exit_code == 0, result.output
+    readme = (cartpole_results / "report/README.md").read_text()
+    assert "## Table 3 on our experts at the authors' recipe" in readme
+    assert "| halfcheetah | 4 | bc |" in readme
+    assert "| halfcheetah | paper recipe | 50 lrelu |" in readme
+    assert (cartpole_results / "report/expert_recipes.csv").is_file()
