@@ -232,3 +232,21 @@ def test_no_finished_run_keeps_its_checkpoint_in_git():
     checkpoints = {Path(p).parent for p in tracked if p.endswith("/checkpoint.pt")}
     finished = {Path(p).parent for p in tracked if p.endswith("/eval.json")}
     assert not sorted(checkpoints & finished), "finished runs with a committed checkpoint"
+
+
+def test_in_flight_lists_every_expert_sources_unfinished_runs(tmp_path):
+    # GIVEN runs in flight on our experts, the authors' and ours at their recipe, and a
+    # finished one, WHEN listed, THEN every unfinished checkpoint appears once, tree by tree
+    def ckpt(tree):
+        out = tmp_path / tree / "runs/hopper/gail/trajs-4/seed-0"
+        out.mkdir(parents=True)
+        (out / "checkpoint.pt").write_bytes(b"")
+        return str(out / "checkpoint.pt")
+
+    want = [ckpt(""), ckpt("authors"), ckpt("paper-recipe")]
+    finished = tmp_path / "paper-recipe/runs/hopper/gail/trajs-25/seed-0"
+    finished.mkdir(parents=True)
+    (finished / "checkpoint.pt").write_bytes(b"")
+    (finished / "eval.json").write_text("{}")
+    listed = CliRunner().invoke(app, ["in-flight", "--results", str(tmp_path)])
+    assert listed.exit_code == 0 and listed.output.split() == want

@@ -285,13 +285,14 @@ def in_flight_cmd(results: ResultsOpt = Path("results")) -> None:
 
     Run checkpoints are git-ignored (a finished run deletes its own); before a machine stops,
     ``git add -f $(imitate in-flight)`` commits those of runs in flight, so that the next
-    ``run-all`` resumes them bit-identically.  The runs on the authors' experts
-    (``RESULTS/authors``) are listed too.
+    ``run-all`` resumes them bit-identically.  The runs of the other expert sources
+    (``RESULTS/authors``, ``RESULTS/paper-recipe``) are listed too.
 
     Example: ``git add -f $(imitate in-flight)``
     """
+    from imitate.registry.authors import EXPERT_SOURCES
     from imitate.store.runs import unfinished_checkpoints
 
-    for root in (results, expert_results(results, "authors")):
+    for root in dict.fromkeys(expert_results(results, source) for source in EXPERT_SOURCES):
         for ckpt in unfinished_checkpoints(root):
             typer.echo(str(ckpt))
