@@ -146,3 +146,29 @@ def test_a_finished_trpo_run_is_refused_too(cartpole_results):
     run(CARTPOLE, "gail", 1, 0, cartpole_results, iterations=2, batch_size=500)
     with pytest.raises(ImitateError, match=r"trpo.iterations: 2 -> 3"):
         run(CARTPOLE, "gail", 1, 0, cartpole_results, iterations=3, batch_size=500)
+
+
+@pytest.mark.mujoco
+def test_humanoid_gail_runs_stops_and_resumes_at_a_tiny_budget(tmp_path):
+    # GIVEN Humanoid's whole pipeline at a tiny budget (a barely trained expert falls within
+    # tens of steps, so its 243 stored trajectories are short), WHEN GAIL k=80 is stopped after
+    # one iteration and resumed, THEN its files are those of any run: the 348-d observations,
+    # a checkpoint of about a megabyte, one progress row an iteration, an evaluation
+    from imitate.stages.demos import load_demos, sample_data
+    from imitate.stages.expert import train_expert
+
+    task = TASKS["humanoid"]
+    train_expert(task, tmp_path, seed=0, iterations=1, batch_size=1000)
+    meta = sample_data(task, tmp_path, seed=0)
+    assert meta["stored"] == 243 and task.obs_dim == 348
+    demos = load_demos(tmp_path, task, 80)
+    assert demos.obs.shape[1] == 348 and np.isfinite(demos.obs).all()
+    with pytest.raises(RunStopped, match="stopped after iteration 1 of 2"):
+        run(task, "gail", 80, 0, tmp_path, iterations=2, batch_size=1000, stop=lambda: True)
+    out = run_dir(tmp_path, "humanoid", "gail", 80, 0, 0.0)
+    assert 0.2e6 < (out / "checkpoint.pt").stat().st_size < 5e6
+    record = run(task, "gail", 80, 0, tmp_path, iterations=2, batch_size=1000)
+    rows = list(csv.DictReader((out / "progress.csv").open()))
+    assert [r["iter"] for r in rows] == ["0", "1"]
+    assert not (out / "checkpoint.pt").exists() and len(record["returns"]) == 50
+    assert json.loads((out / "config.json").read_text())["trpo"]["iterations"] == 2
