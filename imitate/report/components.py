@@ -20,6 +20,7 @@ import pandas as pd
 from imitate.report.tables import write_table
 
 LOCOMOTION = ("halfcheetah", "hopper", "walker", "ant")
+"""The locomotion tasks with an authors' expert (Humanoid's is not published)."""
 PAPER_RECIPE_TASKS = ("halfcheetah", "hopper", "walker")
 TERMS = ("reward_forward", "reward_ctrl", "reward_contact", "reward_survive")
 

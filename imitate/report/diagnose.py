@@ -1,11 +1,13 @@
 """``imitate diagnose``: what one Table 3 cell's runs did, for a cell outside the paper's band.
 
-A cell outside the band gets a diagnosis, never a tuned hyperparameter (issues 13 and 14).  The
-items the band rule names: the cell beside the paper's (band, scaled), the true returns
+A cell outside the band gets a diagnosis, never a tuned hyperparameter.  The items the band
+rule names: the cell beside the paper's (band, scaled), the true returns
 of the first k dataset trajectories the algorithm saw, and per run its evaluation rollouts (how
 many end early), budget curve, training-batch return and its gain over the last 100 iterations,
 policy entropy, discriminator accuracies (GAIL) and how its configuration differs from the one
-the registry gives today (docs/protocol.md).  Reads ``results`` only.
+the registry gives today (docs/protocol.md); and, where the cell has run on the authors' data
+(``results/authors/``), that cell beside ours with the decision rule's verdict
+(``reference.expert_verdict``).  Reads ``results`` only.
 """
 
 from __future__ import annotations
@@ -153,22 +155,62 @@ def config_differences(recorded: dict[str, Any], today: dict[str, Any]) -> list[
     return out
 
 
+def _paper_cell(task: str, algo: str, k: int, lam: float) -> pd.Series | None:
+    """The paper's Table 3 cell (mean, std, band), or None where the paper has none."""
+    from imitate.registry.paper import paper_cells
+
+    p = paper_cells()
+    p = p[(p.task == task) & (p.algo == algo) & (p.trajectories == k)
+          & (p.causal_entropy.astype(float) == lam)]  # fmt: skip
+    return p.iloc[0] if len(p) else None
+
+
+def _finished_means(cell: Path, root: Path, task: str, algo: str) -> list[float]:
+    """The eval means of ``cell``'s finished runs of the current code and dataset."""
+    digest, means = dataset_digest(root, task), []
+    for ev in sorted(cell.glob("seed-*/eval.json")):
+        try:
+            cfg = json.loads((ev.parent / "config.json").read_text())
+            mean = float(json.loads(ev.read_text())["mean"])
+        except (OSError, ValueError, KeyError, TypeError):
+            continue
+        if recorded_staleness(cfg, ALGO_VERSIONS.get(algo), digest) is None:
+            means.append(mean)
+    return means
+
+
+def _on_authors(results: Path, task: str, algo: str, k: int, lam: float, ours: float) -> str:
+    """The cell on the authors' data beside ours, and the decision rule's verdict; or ""."""
+    from imitate.report.reference import expert_verdict
+
+    root, row = results / "authors", _paper_cell(task, algo, k, lam)
+    if not (root / "experts" / task).is_dir() or row is None:
+        return ""
+    means = _finished_means(run_dir(root, task, algo, k, 0, lam).parent, root, task, algo)
+    ours_in = abs(ours - row["mean"]) <= row["band"]
+    if not means:
+        return f"- on the authors' experts: not run; verdict: {expert_verdict(None, ours_in)}"
+    theirs = float(np.mean(means))
+    theirs_in = abs(theirs - row["mean"]) <= row["band"]
+    return (f"- on the authors' experts: {theirs:.2f} over {len(means)} run"
+            f"{'s' * (len(means) != 1)} ({results / 'authors'}): "
+            f"{'in band' if theirs_in else 'OUTSIDE the band'}, {theirs - row['mean']:+.2f}; "
+            f"verdict: {expert_verdict(theirs_in, ours_in)}")  # fmt: skip
+
+
 def _cell(results: Path, task: str, algo: str, k: int, lam: float, means: list[float],
           stds: list[float], t1: pd.DataFrame | None = None) -> str:  # fmt: skip
     """Our cell beside the paper's: band, in band, scaled (``t1``: Table 1, if already read)."""
-    from imitate.registry.paper import paper_cells, with_scaled
+    from imitate.registry.paper import with_scaled
     from imitate.report.tables import table1
 
     ours = float(np.mean(means))
     spread = (f"{np.std(means):.2f} over {len(means)} runs" if len(means) > 1
               else f"{stds[0]:.2f} over its rollouts (1 run)")  # fmt: skip
     line = f"- ours: {ours:.2f} +/- {spread}"
-    p = paper_cells()
-    p = p[(p.task == task) & (p.algo == algo) & (p.trajectories == k)
-          & (p.causal_entropy.astype(float) == lam)]  # fmt: skip
-    if not len(p):
+    row = _paper_cell(task, algo, k, lam)
+    if row is None:
         return line + "; the paper has no such cell"
-    row = p.iloc[0]
     cell = pd.DataFrame({"task": [task], "mean": [ours], "paper_mean": [float(row["mean"])]})
     t1 = table1(results) if t1 is None else t1
     s = with_scaled(cell, t1).iloc[0]
@@ -236,6 +278,8 @@ def diagnose(results: Path, task: Task, algo: str, k: int, lam: float = 0.0,
         if means
         else "- ours: no finished run of the current code and dataset",
     )
+    if means and (theirs := _on_authors(results, task.name, algo, k, lam, float(np.mean(means)))):
+        lines.insert(3, theirs)
     return "\n".join(lines)
 
 

@@ -23,6 +23,7 @@ import numpy as np
 import pandas as pd
 
 from imitate.registry.authors import ho2016_file
+from imitate.report.components import LOCOMOTION
 
 RESULT_FILES = ("classic", "entreg", "humanoid")
 # The authors' algorithm names (ho2016/README.md) -> ours and the causal-entropy weight.
@@ -145,30 +146,49 @@ def _fmt(df: pd.DataFrame) -> pd.DataFrame:
     return out
 
 
+def expert_verdict(theirs_in: bool | None, ours_in: bool | None) -> str:
+    """The decision rule for a cell run on two experts' data (None: not run on that one).
+
+    ``data``: the other data bring the cell into the band and ours do not, so the expert is
+    the cause; ``algorithm``: neither does, so the cause lies in our code or env versions;
+    ``open``: not run on both; otherwise there is nothing to attribute.
+    """
+    if theirs_in is None or ours_in is None:
+        return "open"
+    if theirs_in:
+        return "both in band" if ours_in else "data"
+    return "ours only in band" if ours_in else "algorithm"
+
+
 def authors_experts_table(
-    t3_authors: pd.DataFrame, t3_ours: pd.DataFrame, source: str = "authors' experts"
-) -> pd.DataFrame:
+    t3_authors: pd.DataFrame, t3_ours: pd.DataFrame, source: str = "authors' experts",
+    every_gail: bool = True,
+) -> pd.DataFrame:  # fmt: skip
     """Table 3 on the authors' experts, beside ours on our experts and the paper, cell by cell.
 
-    Both inputs are ``with_scaled(table3(...))`` frames; only cells run on the authors' data.
-    ``source`` names the first frame's experts in the column heads (another expert source).
+    Both inputs are ``with_scaled(table3(...))`` frames: the cells run on the other experts'
+    data, and with ``every_gail`` every locomotion GAIL cell (the decision rule's 16; ``open``
+    until run).  ``source`` names the first frame's experts in the column heads.
     """
     from imitate.report.tables import pm
 
     mine = t3_ours.set_index(KEYS)
     rows = []
-    for r in t3_authors[t3_authors.runs > 0].itertuples():
+    gail = (t3_authors.algo == "gail") & t3_authors.task.isin(LOCOMOTION) & every_gail
+    for r in t3_authors[(t3_authors.runs > 0) | gail].itertuples():
         key = (r.task, r.trajectories, r.algo, r.causal_entropy)
         o = mine.loc[key] if key in mine.index else None
         ours_in = None if o is None or not o.runs else abs(o["mean"] - r.paper_mean) <= r.band
+        theirs_in = abs(r.mean - r.paper_mean) <= r.band if r.runs else None
         rows.append({
             "task": r.task, "k": r.trajectories, "algo": r.algo,
-            f"on the {source}": f"{pm(r.mean, r.std)} [{r.runs}]",
+            f"on the {source}": f"{pm(r.mean, r.std)} [{r.runs}]" if r.runs else "not run",
             "on ours": "not run" if o is None or not o.runs else f"{pm(o['mean'], o['std'])} "
                        f"[{o.runs}]",
             "paper": pm(r.paper_mean, r.paper_std), "band": f"± {r.band:,.1f}",
-            f"in band ({source})": "yes" if abs(r.mean - r.paper_mean) <= r.band else "NO",
+            f"in band ({source})": "—" if theirs_in is None else ("yes" if theirs_in else "NO"),
             "in band (ours)": "—" if ours_in is None else ("yes" if ours_in else "NO"),
+            "verdict": expert_verdict(theirs_in, ours_in),
         })  # fmt: skip
     return pd.DataFrame(rows)
 
@@ -186,7 +206,10 @@ def authors_sections(results: Path, t3_ours: pd.DataFrame, ours_runs: pd.DataFra
          "The same algorithms, budgets and evaluation, on datasets sampled by our pool (the "
          "paper's rule) from the authors' own expert snapshots (`imitate import-expert`, "
          "`run-all --experts authors`, `results/authors/`), beside our runs on our experts and "
-         "the paper. [n] is the number of runs."),
+         "the paper. [n] is the number of runs. The verdict (docs/differences.md): *data* where "
+         "their data bring a cell into the band and ours do not (the expert is the cause), "
+         "*algorithm* where neither does, *open* until both have run; every locomotion GAIL "
+         "cell is listed."),
         ("paper-recipe", "paper-recipe experts", "table3_paper_recipe",
          "Table 3 on our experts at the authors' recipe",
          "The same grid on datasets of our experts trained the authors' way (`--experts "
@@ -199,7 +222,8 @@ def authors_sections(results: Path, t3_ours: pd.DataFrame, ours_runs: pd.DataFra
         runs = got[got.stale == ""].reset_index(drop=True) if got is not None else []
         if len(runs):
             t3 = with_scaled(table3(runs), table1(root))
-            md = write_table(out, name, authors_experts_table(t3, t3_ours, source))
+            table = authors_experts_table(t3, t3_ours, source, every_gail=tree == "authors")
+            md = write_table(out, name, table)
             lines += [f"## {heading}", "", text, "", md, ""]
     ref = authors_runs()
     paper = paper_cells()

@@ -226,3 +226,23 @@ def test_diagnose_sets_a_runs_reward_terms_beside_its_experts(tmp_path):
     assert ("  - reward terms of this run (2 episodes): forward 5, ctrl -3; 50% of action "
             "components outside the bounds, mean |a| 1.25") in text  # fmt: skip
     assert "  - reward terms of its expert (2 episodes): forward 5, ctrl -3; 10% of" in text
+
+
+def test_diagnose_sets_the_cell_on_the_authors_data_beside_ours_with_its_verdict(tmp_path):
+    from imitate.report.reference import expert_verdict
+
+    # the decision rule, every case
+    assert expert_verdict(True, False) == "data"
+    assert expert_verdict(False, False) == "algorithm"
+    assert expert_verdict(True, True) == "both in band"
+    assert expert_verdict(False, True) == "ours only in band"
+    assert expert_verdict(None, False) == expert_verdict(True, None) == "open"
+    results = _results(tmp_path)
+    assert "on the authors' experts" not in diagnose(results, HOPPER, "gail", 4)  # none imported
+    (results / "authors/experts/hopper").mkdir(parents=True)
+    line = diagnose(results, HOPPER, "gail", 4).splitlines()[3]
+    assert line == "- on the authors' experts: not run; verdict: open"
+    _results(results / "authors")  # the same two current runs there: 3458.4 and 3362.4
+    line = diagnose(results, HOPPER, "gail", 4).splitlines()[3]
+    assert line == (f"- on the authors' experts: 3410.40 over 2 runs ({results / 'authors'}): "
+                    "OUTSIDE the band, -194.54; verdict: algorithm")  # fmt: skip

@@ -59,3 +59,43 @@ def test_identical_constant_cells_are_no_evidence_of_a_difference():
                           "causal_entropy": [0.0], "band": [10.0]})  # fmt: skip
     row = versus_authors(ref.iloc[:3], ref, paper).iloc[0]
     assert row["p (Mann-Whitney)"] == 1.0 and np.isnan(row["p (Welch)"]) and row["in band"]
+
+
+def test_table3_on_the_authors_experts_lists_every_locomotion_gail_cell_with_a_verdict():
+    from imitate.report.reference import authors_experts_table
+
+    paper = paper_cells()
+    cells = paper[paper.task.isin(["hopper", "ant", "cartpole"])].reset_index(drop=True)
+
+    def frame(values):  # runs and means per (task, k, algo); every other cell not run
+        rows = []
+        for c in cells.itertuples():
+            runs, mean = values.get((c.task, int(c.trajectories), c.algo), (0, np.nan))
+            rows.append({"task": c.task, "trajectories": int(c.trajectories), "algo": c.algo,
+                         "causal_entropy": float(c.causal_entropy), "runs": runs, "mean": mean,
+                         "std": 1.0, "paper_mean": float(c.mean), "paper_std": c.std,
+                         "band": c.band})  # fmt: skip
+        return pd.DataFrame(rows)
+
+    theirs = frame({("ant", 4, "gail"): (1, 3426.32), ("hopper", 4, "bc"): (5, 376.43),
+                    ("cartpole", 1, "bc"): (7, 146.54)})  # fmt: skip
+    ours = frame(
+        {
+            ("ant", 4, "gail"): (5, 2168.82),
+            ("hopper", 4, "bc"): (5, 110.24),
+            ("cartpole", 1, "bc"): (7, 164.74),
+            ("hopper", 11, "gail"): (5, 3560.0),
+        }
+    )
+    table = authors_experts_table(theirs, ours).set_index(["task", "k", "algo"])
+    # the run cells, and every GAIL cell of the two locomotion tasks (8), run or not
+    assert len(table) == 3 + 8 - 1
+    assert table.loc[("ant", 4, "gail"), "verdict"] == "data"
+    assert table.loc[("hopper", 4, "bc"), "verdict"] == "data"
+    assert table.loc[("cartpole", 1, "bc"), "verdict"] == "algorithm"  # both outside the band
+    open_cell = table.loc[("hopper", 11, "gail")]
+    assert (open_cell["on the authors' experts"], open_cell["verdict"]) == ("not run", "open")
+    assert (table.loc[("ant", 25, "gail"), "on ours"], table.loc[("ant", 25, "gail"), "verdict"]
+            ) == ("not run", "open")  # fmt: skip
+    recipe = authors_experts_table(theirs, ours, "paper-recipe experts", every_gail=False)
+    assert len(recipe) == 3 and "in band (paper-recipe experts)" in recipe.columns
