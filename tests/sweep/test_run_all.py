@@ -580,3 +580,22 @@ def test_no_report_leaves_the_report_to_one_later_command(tmp_path, cartpole_res
     out = CliRunner().invoke(app, args)  # the default still writes it, here all runs done
     assert out.exit_code == 0 and "already done" in out.output
     assert (res / "report-smoke/README.md").is_file()
+
+
+@pytest.mark.mujoco
+def test_a_sweep_on_paper_recipe_experts_trains_them_the_authors_way(tmp_path):
+    # GIVEN --experts paper-recipe with no expert yet, WHEN the sweep's expert job runs, THEN it
+    # trains with the recipe (1x50 leaky ReLU, 2000-step episodes) and counts as done after
+    from imitate.sweep.executors import execute
+    from imitate.sweep.state import status
+
+    job = sweep.expert_job("halfcheetah", "smoke", recipe="paper")
+    assert job.recipe == "paper" and sweep.expert_job("halfcheetah", "paper", recipe="paper"
+                                                      ).iterations == 501  # fmt: skip
+    tree = tmp_path / "paper-recipe"
+    assert status(job, tree) == "pending"
+    got = execute(job, tree)
+    assert got["status"] == "done", got
+    trpo = json.loads((tree / "experts/halfcheetah/config.json").read_text())["trpo"]
+    assert (trpo["hidden"], trpo["nonlin"], trpo["max_traj_len"]) == ([50], "lrelu", 2000)
+    assert status(job, tree) == "done"
