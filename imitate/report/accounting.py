@@ -59,28 +59,33 @@ def cost_table(results: Path, runs: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def cost_by_cpu(runs: pd.DataFrame) -> pd.DataFrame:
+def cost_by_cpu(runs: pd.DataFrame, others: dict[str, pd.DataFrame] | None = None) -> pd.DataFrame:
     """Measured seconds per paper-budget TRPO imitation run, per task, algorithm and CPU model.
 
     ``cost_table``'s range mixes machines (one CPU model ran about twice as fast as another),
     so this splits each block's runs by the CPU that trained them
-    (``lineage.cpu_of``: a run resumed on another model counts as ``several``).
+    (``lineage.cpu_of``: a run resumed on another model counts as ``several``).  ``others``:
+    the runs of other expert sources by label (the same algorithms and budgets on other data,
+    so the same cost), each in rows of its own.
     """
     rows: list[dict[str, Any]] = []
+    sources = {"ours": runs, **(others or {})}
     for name, t in TASKS.items():
-        mine = runs[(runs.task == name) & (runs.wall_s > 0) & (runs.algo != "bc")
-                    & (runs.iterations == t.imitation_iters)
-                    & (runs.batch_size == t.steps_per_iter)]  # fmt: skip
-        if mine.empty:
-            continue
-        mine = mine.assign(cpu=[cpu_of(_config(Path(p))) for p in mine.path])
-        for algo in ALGOS:
-            for cpu, g in sorted(mine[mine.algo == algo].groupby("cpu")):
-                secs, rate = g.wall_s, float(g.env_steps.sum() / g.wall_s.sum())
-                rows.append({"task": name, "run": display(algo), "cpu": cpu, "runs": len(g),
-                             "mean_s_per_run": round(float(secs.mean()), 1),
-                             "range_s_per_run": f"{secs.min():.0f}-{secs.max():.0f}",
-                             "env_steps_per_s": round(rate)})  # fmt: skip
+        for source, got in sources.items():
+            mine = got[(got.task == name) & (got.wall_s > 0) & (got.algo != "bc")
+                       & (got.iterations == t.imitation_iters)
+                       & (got.batch_size == t.steps_per_iter)]  # fmt: skip
+            if mine.empty:
+                continue
+            mine = mine.assign(cpu=[cpu_of(_config(Path(p))) for p in mine.path])
+            for algo in ALGOS:
+                for cpu, g in sorted(mine[mine.algo == algo].groupby("cpu")):
+                    secs, rate = g.wall_s, float(g.env_steps.sum() / g.wall_s.sum())
+                    rows.append({"task": name, "run": display(algo), "experts": source,
+                                 "cpu": cpu, "runs": len(g),
+                                 "mean_s_per_run": round(float(secs.mean()), 1),
+                                 "range_s_per_run": f"{secs.min():.0f}-{secs.max():.0f}",
+                                 "env_steps_per_s": round(rate)})  # fmt: skip
     return pd.DataFrame(rows)
 
 

@@ -147,7 +147,11 @@ def write_report(results: Path, out: Path | None = None, root: str = "runs") -> 
     figs += agg_figs
     cost = cost_table(results, runs)
     md_cost = write_table(out, "cost", cost)
-    by_cpu = cost_by_cpu(runs)
+    # the other expert sources' runs cost the same: their seconds measure the code too
+    others = {label: collect(results / tree, root).runs
+              for label, tree in (("authors'", "authors"), ("paper recipe", "paper-recipe"))
+              if (results / tree / root).is_dir()}  # fmt: skip
+    by_cpu = cost_by_cpu(runs, {k: v for k, v in others.items() if len(v)})
     md_by_cpu = write_table(out, "cost_by_cpu", by_cpu) if len(by_cpu) else "No run measured."
     md_in_flight = _table_or_none(out, "in_flight", in_flight_table(results, root),
                                   "Nothing in flight.")  # fmt: skip

@@ -304,6 +304,13 @@ def test_cost_by_cpu_splits_each_block_by_the_cpu_model_that_trained_its_runs(tm
     assert (first.mean_s_per_run, first.range_s_per_run, first.env_steps_per_s) == (
         50.0, "40-60", 30_000)  # fmt: skip
     assert report.cost_by_cpu(report.collect(tmp_path / "none").runs).empty
+    # another expert source's runs cost the same and get rows of their own
+    every = report.collect(tmp_path).runs
+    theirs = every[(every.algo == "gail") & (every.seed < 2)]  # the two of CPU A
+    both = report.cost_by_cpu(report.collect(tmp_path).runs, {"authors'": theirs})
+    assert both[["run", "experts", "cpu", "runs"]].values.tolist()[-1] == [
+        "GAIL", "authors'", "A", 2]  # fmt: skip
+    assert list(both.experts).count("ours") == 3
 
 
 def test_sweeps_table_counts_overlapping_sweeps_once(tmp_path):
