@@ -177,6 +177,11 @@ def test_estimate_falls_back_to_the_experts_rate(cartpole_results):
     bc = next(j for j in sweep.grid(["cartpole"], ["bc"], "paper"))
     assert sweep.estimate_seconds(bc, cartpole_results) is None
     assert np.isfinite(sweep.estimate_seconds(job, cartpole_results))
+    # another expert source's tree, with nothing measured, takes the pace of ours
+    theirs = cartpole_results / "authors"
+    assert sweep.estimate_seconds(job, theirs) is None
+    assert sweep.estimate_seconds(job, theirs, pace_from=cartpole_results) == pytest.approx(
+        1.15 * 301 * 5000 / 2e4)  # fmt: skip
 
 
 @pytest.mark.parametrize("bad", ["25:99", "tomorrow", "12-30"])

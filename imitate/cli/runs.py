@@ -167,6 +167,7 @@ def run_all_cmd(
 
     base, results = results, expert_results(results, experts)
     recipe = expert_recipe(experts)
+    pace = base if results != base else None  # another source's runs cost what ours do
 
     task_list = sweep.resolve_tasks(tasks)
     if recipe:
@@ -192,7 +193,7 @@ def run_all_cmd(
 
         reps()  # a bad $IMITATE_BOOTSTRAP_REPS is refused before the sweep, not after it
     if dry_run:
-        rows = sweep.dry_run(jobs_grid, results, preset, recipe)
+        rows = sweep.dry_run(jobs_grid, results, preset, recipe, pace)
         typer.echo(f"{'task':12} {'algo':14} {'done':>5} {'stale':>6} {'pending':>8} {'failed':>7} "
                    f"{'env steps left':>15} {'core-h left':>11}  why stale")  # fmt: skip
         for r in rows:
@@ -231,7 +232,7 @@ def run_all_cmd(
                          backend, {"jobs": run_jobs, "executor": executor, "until": until,
                                    "fill": fill},
                          stop_at, tensorboard, interleave, fill, size_list,
-                         recipe)  # fmt: skip
+                         recipe, pace)  # fmt: skip
     from imitate.report.writer import paper_cells, write_report
 
     paper = {(p.task, p.trajectories, p.algo, float(p.causal_entropy)): p

@@ -120,11 +120,14 @@ def ensure_dataset(task: str, results: Path, backend: str = "gymnasium") -> None
                 workers=sampling.get("workers"))  # fmt: skip
 
 
-def dry_run(jobs: list[Job], results: Path, preset: str, recipe: str = "") -> list[dict[str, Any]]:
+def dry_run(
+    jobs: list[Job], results: Path, preset: str, recipe: str = "", pace_from: Path | None = None
+) -> list[dict[str, Any]]:
     """``jobstate.dry_run``, with the finished runs a sweep would redo counted as stale.
 
     A sweep resamples a dataset before the grid runs when it is of an earlier expert, or of an
-    expert still training on (a raised registry budget).  ``recipe``: the experts' (``sweep``).
+    expert still training on (a raised registry budget).  ``recipe``: the experts' (``sweep``);
+    ``pace_from``: another tree whose runs measure the pace (``estimate_seconds``).
     """
     resample = {}
     for t in dict.fromkeys(j.task for j in jobs):
@@ -132,7 +135,7 @@ def dry_run(jobs: list[Job], results: Path, preset: str, recipe: str = "") -> li
         why = dataset_staleness(t, results, expert_pending=pending)
         if why not in (None, "no dataset"):
             resample[t] = f"dataset resampled first ({why})"
-    return jobstate_dry_run(jobs, results, preset, resample, recipe)
+    return jobstate_dry_run(jobs, results, preset, resample, recipe, pace_from)
 
 
 def sweep(
@@ -152,6 +155,7 @@ def sweep(
     fill: bool = False,
     sizes: list[int] | None = None,
     recipe: str = "",
+    pace_from: Path | None = None,
 ) -> dict[str, int]:
     """Run the whole pipeline for the grid; returns counts of done / failed / locked jobs.
 
@@ -162,7 +166,8 @@ def sweep(
     (``stopped``), for the next invocation to resume; with ``fill`` jobs are started until
     ``until`` whether or not they can finish (every core busy to the end).  ``interleaved`` runs
     the grid in the order of ``interleave``; ``sizes`` keeps only those dataset sizes (``grid``).
-    ``recipe``: the missing experts' (``expert_job``; ``paper``: ``--experts paper-recipe``).
+    ``recipe``: the missing experts' (``expert_job``; ``paper``: ``--experts paper-recipe``);
+    ``pace_from``: another tree whose runs measure the pace of ``until``'s estimates.
     """
     runs = grid(tasks, algos, preset, seeds, backend, sizes)
     if interleaved:
@@ -212,7 +217,8 @@ def sweep(
     record.update(counts, 0)
     deadline = None
     if until is not None:
-        est = {j.label: e for j in todo_runs if (e := estimate_seconds(j, results)) is not None}
+        est = {j.label: e for j in todo_runs
+               if (e := estimate_seconds(j, results, pace_from=pace_from)) is not None}  # fmt: skip
         deadline = Deadline(until, est, fill)
     try:
         if todo_experts:
@@ -236,7 +242,7 @@ def sweep(
             counts["skipped"] -= len(new)
             skipped_before -= len(new)
             if deadline is not None:
-                est = {j.label: estimate_seconds(j, results) for j in new}
+                est = {j.label: estimate_seconds(j, results, pace_from=pace_from) for j in new}
                 deadline.estimates.update({k: e for k, e in est.items() if e is not None})
         blocked = [j for j in todo_runs if j.task not in ready]
         counts["failed"] += len(blocked)

@@ -124,7 +124,9 @@ class Deadline:
 COST_LEARNER_OVERHEAD = 1.15
 
 
-def estimate_seconds(job: Job, results: Path, resume: bool = True) -> float | None:
+def estimate_seconds(
+    job: Job, results: Path, resume: bool = True, pace_from: Path | None = None
+) -> float | None:
     """Seconds ``job`` still needs on one core, from what this results directory measured.
 
     A run in flight (it has a checkpoint, and ``resume``: a stale run starts over) needs its
@@ -136,7 +138,9 @@ def estimate_seconds(job: Job, results: Path, resume: bool = True) -> float | No
     (their ``wall.json``, on whichever machines ran them); failing that, the job's env steps
     at the task's expert rate (``timing.csv``) plus 15% (the cost learner and the budget
     curve).  A run with a checkpoint but no timing needs the share of its iterations still to
-    do.  None: nothing measured.
+    do.  ``pace_from``: another results tree measured after this one at each step (our tree,
+    for another expert source's: the same algorithms and budgets on other data cost the same).
+    None: nothing measured.
     """
     if job.kind != "run":
         return None
@@ -145,10 +149,14 @@ def estimate_seconds(job: Job, results: Path, resume: bool = True) -> float | No
     done = _progress_rows(out) if resume and (out / "checkpoint.pt").exists() else 0
     if done and (pace := recent_seconds_per_iteration(out)) is not None:
         return pace * max(iters - done, 0)
-    if (rate := rate_here(job, results)) is not None:
-        return job.env_steps / rate * max(iters - done, 0) / iters
+    trees = [results] if pace_from is None else [results, pace_from]
+    for tree in trees:
+        if (rate := rate_here(job, tree)) is not None:
+            return job.env_steps / rate * max(iters - done, 0) / iters
     secs = []
-    for wall in out.parent.parent.glob("trajs-*/seed-*/wall.json"):
+    walls = [w for tree in trees
+             for w in job.out_dir(tree).parent.parent.glob("trajs-*/seed-*/wall.json")]  # fmt: skip
+    for wall in walls:
         try:
             cfg = json.loads((wall.parent / "config.json").read_text())
             if staleness(wall.parent / "config.json", dataclasses.replace(
@@ -156,10 +164,11 @@ def estimate_seconds(job: Job, results: Path, resume: bool = True) -> float | No
                 secs.append(float(json.loads(wall.read_text())["train_s"]))
         except (OSError, ValueError, KeyError, TypeError):
             continue
+    rates = [r for tree in trees if (r := median_rate(tree / "experts" / job.task))]
     if secs:
         est = sorted(secs)[len(secs) // 2]
-    elif job.algo != "bc" and (rate := median_rate(results / "experts" / job.task)):
-        est = COST_LEARNER_OVERHEAD * job.env_steps / rate
+    elif job.algo != "bc" and rates:
+        est = COST_LEARNER_OVERHEAD * job.env_steps / rates[0]
     else:
         return None
     return est * max(iters - done, 0) / iters
@@ -201,7 +210,7 @@ def _progress_rows(out: Path) -> int:
 
 def dry_run(
     jobs: list[Job], results: Path, preset: str, resample: dict[str, str] | None = None,
-    recipe: str = "",
+    recipe: str = "", pace_from: Path | None = None,
 ) -> list[dict[str, Any]]:  # fmt: skip
     """Per task and algorithm of ``jobs`` (a ``grid``): state counts and what is still to do.
 
@@ -211,7 +220,7 @@ def dry_run(
     counts those without one).  Then a row for each task's expert, if ``preset``'s
     is not done.  ``resample``: task -> why its dataset is resampled before the grid runs; its
     finished runs count as stale, for that reason (``sweep.dry_run``).  ``recipe``: the
-    experts' (``expert_job``).
+    experts' (``expert_job``); ``pace_from``: ``estimate_seconds``'.
     """
     rows: dict[tuple[str, str], dict[str, Any]] = {}
     tasks = list(dict.fromkeys(j.task for j in jobs))
@@ -237,7 +246,7 @@ def dry_run(
         resumes = st != "stale" and (out / "checkpoint.pt").exists()
         row["env_steps_left"] += max(job.env_steps - _steps_trained(out), 0) if resumes else (
             job.env_steps)  # fmt: skip
-        est = estimate_seconds(job, results, resume=st != "stale")
+        est = estimate_seconds(job, results, resume=st != "stale", pace_from=pace_from)
         if est is None:
             row["unestimated"] += 1
         else:
