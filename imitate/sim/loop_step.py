@@ -123,9 +123,8 @@ def humanoid(envs: Sequence[gymnasium.Env]) -> LoopStep:
     k, nb = len(envs), model.nbody
     fields = {"qpos": model.nq, "qvel": model.nv, "cinert": (nb, 10), "cvel": (nb, 6),
               "qfrc_actuator": model.nv, "cfrc_ext": (nb, 6)}  # fmt: skip
-    rows = {f: np.empty((k, *np.atleast_1d(s))) for f, s in fields.items()}
+    bufs = [np.empty((k, *np.atleast_1d(s))) for s in fields.values()]  # one row per env
     views = [[getattr(d, f) for f in fields] for d in datas]
-    bufs = list(rows.values())
     ctrls, xiposes = [d.ctrl for d in datas], [d.xipos for d in datas]
     centre = np.empty(k)  # each env's mass-centre x as its data holds it now
     x0, x1 = np.empty(k), np.empty(k)
