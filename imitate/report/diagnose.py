@@ -5,9 +5,9 @@ rule names: the cell beside the paper's (band, scaled), the true returns
 of the first k dataset trajectories the algorithm saw, and per run its evaluation rollouts (how
 many end early), budget curve, training-batch return and its gain over the last 100 iterations,
 policy entropy, discriminator accuracies (GAIL) and how its configuration differs from the one
-the registry gives today (docs/protocol.md); and, where the cell has run on the authors' data
-(``results/authors/``), that cell beside ours with the decision rule's verdict
-(``reference.expert_verdict``).  Reads ``results`` only.
+the registry gives today (docs/protocol.md); and, where another expert source's tree has the
+task (``results/authors/``, ``results/paper-recipe/``), the cell on its data beside ours with
+the decision rule's verdict (``reference.expert_verdict``).  Reads ``results`` only.
 """
 
 from __future__ import annotations
@@ -179,23 +179,35 @@ def _finished_means(cell: Path, root: Path, task: str, algo: str) -> list[float]
     return means
 
 
-def _on_authors(results: Path, task: str, algo: str, k: int, lam: float, ours: float) -> str:
-    """The cell on the authors' data beside ours, and the decision rule's verdict; or ""."""
+OTHER_SOURCES = (("authors", "the authors' experts"),
+                 ("paper-recipe", "our experts at the authors' recipe"))  # fmt: skip
+"""The other expert sources' trees under ``results`` and how a diagnosis names them."""
+
+
+def _on_other_experts(
+    results: Path, task: str, algo: str, k: int, lam: float, ours: float
+) -> list[str]:
+    """The cell on each other source's data beside ours, with the decision rule's verdict."""
     from imitate.report.reference import expert_verdict
 
-    root, row = results / "authors", _paper_cell(task, algo, k, lam)
-    if not (root / "experts" / task).is_dir() or row is None:
-        return ""
-    means = _finished_means(run_dir(root, task, algo, k, 0, lam).parent, root, task, algo)
-    ours_in = abs(ours - row["mean"]) <= row["band"]
-    if not means:
-        return f"- on the authors' experts: not run; verdict: {expert_verdict(None, ours_in)}"
-    theirs = float(np.mean(means))
-    theirs_in = abs(theirs - row["mean"]) <= row["band"]
-    return (f"- on the authors' experts: {theirs:.2f} over {len(means)} run"
-            f"{'s' * (len(means) != 1)} ({results / 'authors'}): "
-            f"{'in band' if theirs_in else 'OUTSIDE the band'}, {theirs - row['mean']:+.2f}; "
-            f"verdict: {expert_verdict(theirs_in, ours_in)}")  # fmt: skip
+    row, lines = _paper_cell(task, algo, k, lam), []
+    for tree, name in OTHER_SOURCES:
+        root = results / tree
+        if not (root / "experts" / task).is_dir() or row is None:
+            continue
+        means = _finished_means(run_dir(root, task, algo, k, 0, lam).parent, root, task, algo)
+        ours_in = abs(ours - row["mean"]) <= row["band"]
+        if not means:
+            lines.append(f"- on {name}: not run; verdict: {expert_verdict(None, ours_in)}")
+            continue
+        theirs = float(np.mean(means))
+        theirs_in = abs(theirs - row["mean"]) <= row["band"]
+        lines.append(f"- on {name}: {theirs:.2f} over {len(means)} run"
+                     f"{'s' * (len(means) != 1)} ({root}): "
+                     f"{'in band' if theirs_in else 'OUTSIDE the band'}, "
+                     f"{theirs - row['mean']:+.2f}; "
+                     f"verdict: {expert_verdict(theirs_in, ours_in)}")  # fmt: skip
+    return lines
 
 
 def _cell(results: Path, task: str, algo: str, k: int, lam: float, means: list[float],
@@ -278,8 +290,8 @@ def diagnose(results: Path, task: Task, algo: str, k: int, lam: float = 0.0,
         if means
         else "- ours: no finished run of the current code and dataset",
     )
-    if means and (theirs := _on_authors(results, task.name, algo, k, lam, float(np.mean(means)))):
-        lines.insert(3, theirs)
+    if means:
+        lines[3:3] = _on_other_experts(results, task.name, algo, k, lam, float(np.mean(means)))
     return "\n".join(lines)
 
 

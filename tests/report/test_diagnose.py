@@ -246,3 +246,7 @@ def test_diagnose_sets_the_cell_on_the_authors_data_beside_ours_with_its_verdict
     line = diagnose(results, HOPPER, "gail", 4).splitlines()[3]
     assert line == (f"- on the authors' experts: 3410.40 over 2 runs ({results / 'authors'}): "
                     "OUTSIDE the band, -194.54; verdict: algorithm")  # fmt: skip
+    # a paper-recipe tree with the task gets its own line, after the authors'
+    (results / "paper-recipe/experts/hopper").mkdir(parents=True)
+    lines = diagnose(results, HOPPER, "gail", 4).splitlines()
+    assert lines[4] == "- on our experts at the authors' recipe: not run; verdict: open"
