@@ -19,10 +19,10 @@ called: it only fills ``cacc``, ``cfrc_int`` and ``cfrc_ext``, which these three
 observations and rewards never read and ``mj_step`` never uses (a model with sensors, which
 could, gets no batch step).
 
-Ant's and Humanoid's observations read the contact forces that only ``mj_rnePostConstraint``
-computes, which ``mujoco.batch`` does not run: ``loop_step`` steps each of their envs' own
-MjData in turn and does the rest for the whole lockstep at once, the same way.  Reacher keeps
-the per-env ``fast_step``.
+Ant's observations read the contact forces that only ``mj_rnePostConstraint`` computes, which
+``mujoco.batch`` does not run: ``loop_step`` steps each of its envs' own MjData in turn and does
+the rest for the whole lockstep at once, the same way.  Humanoid and Reacher keep the per-env
+``fast_step`` (``loop_step`` says why for Humanoid).
 """
 
 from __future__ import annotations
@@ -152,14 +152,12 @@ def _builders() -> dict[type, Callable[[Sequence[gymnasium.Env]], BatchStep | Lo
     from gymnasium.envs.mujoco.ant_v5 import AntEnv
     from gymnasium.envs.mujoco.half_cheetah_v5 import HalfCheetahEnv
     from gymnasium.envs.mujoco.hopper_v5 import HopperEnv
-    from gymnasium.envs.mujoco.humanoid_v5 import HumanoidEnv
     from gymnasium.envs.mujoco.walker2d_v5 import Walker2dEnv
 
     from imitate.sim import loop_step
 
     return {HalfCheetahEnv: _half_cheetah, HopperEnv: _hopper_or_walker,
-            Walker2dEnv: _hopper_or_walker, AntEnv: loop_step.ant,
-            HumanoidEnv: loop_step.humanoid}  # fmt: skip
+            Walker2dEnv: _hopper_or_walker, AntEnv: loop_step.ant}  # fmt: skip
 
 
 def batch_step(envs: Sequence[gymnasium.Env]) -> BatchStep | LoopStep | None:

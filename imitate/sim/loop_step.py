@@ -1,18 +1,18 @@
-"""``batch_step``'s contract for Ant and Humanoid: each env's own MjData, the rest all at once.
+"""``batch_step``'s contract for Ant: each env's own MjData, the rest all at once.
 
-Ant's and Humanoid's observations and rewards read what only ``mj_rnePostConstraint``
-computes (the bodies' contact forces), which ``mujoco.batch`` does not run.  ``LoopStep``
-therefore steps each env's own MjData in turn with MuJoCo's C calls (``ctrl``, ``mj_step``,
-``mj_rnePostConstraint``, as ``MujocoEnv.do_simulation``) and copies the fields the task reads
-into one row each; the observations, rewards and terminations of the whole lockstep are then
-one numpy call each, the same IEEE operations in the same order as ``AntEnv.step`` and
-``HumanoidEnv.step`` (a row-wise ``np.add.reduce`` is the same reduction as one env's
-``np.sum``).  ``tests/sim/test_batch_step.py`` compares every step with ``env.step``: the
-observations, rewards, terminations and the whole integration state, byte for byte.
+Ant's observations and rewards read what only ``mj_rnePostConstraint`` computes (the bodies'
+contact forces), which ``mujoco.batch`` does not run.  ``LoopStep`` therefore steps each env's
+own MjData in turn with MuJoCo's C calls (``ctrl``, ``mj_step``, ``mj_rnePostConstraint``, as
+``MujocoEnv.do_simulation``) and copies the fields the task reads into one row each; the
+observations, rewards and terminations of the whole lockstep are then one numpy call each, the
+same IEEE operations in the same order as ``AntEnv.step`` (a row-wise ``np.add.reduce`` is the
+same reduction as one env's ``np.sum``).  ``tests/sim/test_batch_step.py`` compares every step
+with ``env.step``: the observations, rewards, terminations and the whole integration state,
+byte for byte.
 
-Humanoid's mass centre stays one ``einsum`` per env (a batched einsum may sum in another
-order).  The centre after a step is the next step's centre before it, the same einsum of the
-same ``xipos``, so it is computed once per step and once after each reset (``load``).
+Humanoid keeps the per-env ``fast_step``: a loop step like this one, byte for byte too, sampled
+slower than it in both runs of ``benchmarks/physics.py`` (2,456 and 2,489 env steps/s against
+3,484 and 2,933; ``results/benchmarks/physics_loop.md``, ``physics_humanoid.md``).
 """
 
 from __future__ import annotations
@@ -49,16 +49,14 @@ class LoopStep:
 
     ``idx``: sorted env indices; ``acts``: their (k, act_dim) float64 actions; ``cur``: the
     sampler's (n_envs, obs_dim) observations, whose rows ``idx`` are overwritten with the new
-    ones.  ``load(i)`` after each reset of env i.
+    ones.  ``load(i)`` after each reset of env i (nothing to do: the env's data is the state).
     """
 
-    def __init__(self, physics: Physics, load: Callable[[int], None] | None = None):
-        self.physics, self._load = physics, load
+    def __init__(self, physics: Physics):
+        self.physics = physics
 
     def load(self, i: int) -> None:
-        """After env i's reset: what the step keeps between calls (the env's data is the state)."""
-        if self._load is not None:
-            self._load(i)
+        """Nothing: the env's own data is the state."""
 
     def __call__(
         self, idx: np.ndarray, acts: np.ndarray, cur: np.ndarray
@@ -111,65 +109,3 @@ def ant(envs: Sequence[gymnasium.Env]) -> LoopStep:
         return rewards - costs, ~healthy & bool(stop)
 
     return LoopStep(physics)
-
-
-def humanoid(envs: Sequence[gymnasium.Env]) -> LoopStep:
-    """``HumanoidEnv.step`` of many envs (see ``fast_step``'s)."""
-    env, model = envs[0], envs[0].model
-    models, datas = [e.model for e in envs], [e.data for e in envs]
-    step, rne, n, dt, shape = _simulation(env)
-    mass = model.body_mass
-    total = mass.sum()  # humanoid_v5.mass_center's denominator, the same float every step
-    k, nb = len(envs), model.nbody
-    fields = {"qpos": model.nq, "qvel": model.nv, "cinert": (nb, 10), "cvel": (nb, 6),
-              "qfrc_actuator": model.nv, "cfrc_ext": (nb, 6)}  # fmt: skip
-    bufs = [np.empty((k, *np.atleast_1d(s))) for s in fields.values()]  # one row per env
-    views = [[getattr(d, f) for f in fields] for d in datas]
-    ctrls, xiposes = [d.ctrl for d in datas], [d.xipos for d in datas]
-    centre = np.empty(k)  # each env's mass-centre x as its data holds it now
-    x0, x1 = np.empty(k), np.empty(k)
-    w_fwd, w_ctrl, w_alive = env._forward_reward_weight, env._ctrl_cost_weight, env._healthy_reward
-    w_contact, (lo_cost, hi_cost), (lo_z, hi_z) = (
-        env._contact_cost_weight, env._contact_cost_range, env._healthy_z_range)  # fmt: skip
-    skip = 2 * int(env._exclude_current_positions_from_observation)
-    stop = env._terminate_when_unhealthy
-    flags = [env._include_cinert_in_observation is True, env._include_cvel_in_observation is True,
-             env._include_qfrc_actuator_in_observation is True,
-             env._include_cfrc_ext_in_observation is True]  # fmt: skip
-    einsum = np.einsum
-
-    def load(i: int) -> None:
-        # mass_center: einsum("b,bj->j", mass, xipos) / mass.sum(), its x; as Gymnasium's
-        centre[i] = (einsum("b,bj->j", mass, xiposes[i]) / total)[0]
-
-    def physics(idx, acts, cur):  # a Physics
-        check_shape(shape, acts)
-        m = len(idx)
-        for j, i in enumerate(idx.tolist()):
-            data = datas[i]
-            x0[j] = centre[i]
-            ctrls[i][:] = acts[j]
-            step(models[i], data, n)
-            rne(models[i], data)
-            x1[j] = centre[i] = (einsum("b,bj->j", mass, xiposes[i]) / total)[0]
-            for buf, view in zip(bufs, views[i], strict=True):
-                buf[j] = view
-        q, v, cinert, cvel, qfrc, cfrc = (b[:m] for b in bufs)
-        x_velocity = (x1[:m] - x0[:m]) / dt
-        extra = [cinert[:, 1:].reshape(m, -1), cvel[:, 1:].reshape(m, -1), qfrc[:, 6:],
-                 cfrc[:, 1:].reshape(m, -1)]  # fmt: skip
-        cur[idx] = np.concatenate(
-            [q[:, skip:], v] + [x for x, flag in zip(extra, flags, strict=True) if flag], axis=1
-        )
-        z = q[:, 2]
-        healthy = (lo_z < z) & (z < hi_z)
-        rewards = w_fwd * x_velocity + healthy * w_alive
-        contact = ctrl_costs(w_contact, cfrc.reshape(m, -1))
-        contact = np.minimum(np.maximum(contact, lo_cost), hi_cost)
-        # the control cost of data.ctrl, which holds the float64 action after the step
-        costs = ctrl_costs(w_ctrl, acts) + contact
-        return rewards - costs, ~healthy & bool(stop)
-
-    for i in range(k):
-        load(i)
-    return LoopStep(physics, load)

@@ -12,7 +12,7 @@ from imitate.sim.envs import make_raw_env
 from imitate.sim.rollout import Sampler
 
 pytestmark = pytest.mark.mujoco
-BATCHED = ("hopper", "walker", "halfcheetah", "ant", "humanoid")
+BATCHED = ("hopper", "walker", "halfcheetah", "ant")
 FIELDS = ("obs", "acts", "rewards", "time", "lengths", "terminated", "final_obs")
 
 
@@ -66,13 +66,13 @@ def test_every_step_of_every_env_matches_env_step(name):
     assert falls >= (5 if name != "halfcheetah" else 0), falls
 
 
-@pytest.mark.parametrize("name", ("hopper", "walker", "ant", "humanoid"))
+@pytest.mark.parametrize("name", ("hopper", "walker", "ant"))
 def test_the_healthy_checks_agree_with_env_step_at_their_edges(name):
     task = get_task(name)
     cases = {"fast joint": (-1, 150.0), "slow joint": (-1, -150.0), "just inside": (-1, 60.0),
              "nan": (0, np.nan), "inf": (2, np.inf), "low z": ("z", 0.05),
              "high z": ("z", 2.5), "bent": ("angle", 1.5)}  # fmt: skip
-    if name in ("ant", "humanoid"):  # z is qpos[2], and no angle is checked
+    if name == "ant":  # z is qpos[2], and no angle is checked
         del cases["bent"]
     refs = [make_raw_env(task) for _ in cases]
     envs = [make_raw_env(task) for _ in cases]
@@ -82,7 +82,7 @@ def test_the_healthy_checks_agree_with_env_step_at_their_edges(name):
         for e in (refs[k], envs[k]):
             qpos, qvel = e.data.qpos.copy(), e.data.qvel.copy()
             if where == "z":
-                qpos[1 if name in ("hopper", "walker") else 2] = value
+                qpos[1 if name != "ant" else 2] = value
             elif where == "angle":
                 qpos[2] = value
             else:
@@ -101,8 +101,7 @@ def test_the_healthy_checks_agree_with_env_step_at_their_edges(name):
             ended.add(label)
     # each check is reached from both sides: Hopper's state bound (Walker has none), z, angle
     expected = {"hopper": {"fast joint", "slow joint", "low z", "bent"},
-                "walker": {"low z", "high z", "bent"}, "ant": {"high z"},
-                "humanoid": {"low z", "high z"}}[name]  # fmt: skip
+                "walker": {"low z", "high z", "bent"}, "ant": {"high z"}}[name]  # fmt: skip
     assert ended == expected
 
 
@@ -138,6 +137,7 @@ def test_an_actor_that_returns_another_type_steps_one_by_one_with_the_same_numbe
 def test_no_batch_step_off_the_verified_path(monkeypatch):
     assert batch_step([make_raw_env(get_task("cartpole"))]) is None
     assert batch_step([make_raw_env(get_task("reacher"))]) is None
+    assert batch_step([make_raw_env(get_task("humanoid"))]) is None  # fast_step is faster
     assert batch_step([]) is None
     mixed = [make_raw_env(get_task("hopper")), make_raw_env(get_task("walker"))]
     assert batch_step(mixed) is None
