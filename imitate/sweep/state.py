@@ -256,7 +256,8 @@ def dry_run(
         if status(ej, results) != "done":
             out = ej.out_dir(results)
             left = max(ej.env_steps - _steps_trained(out), 0)  # it resumes
-            rate = median_rate(out)
+            # an expert of another source with nothing measured yet: at our expert's pace
+            rate = median_rate(out) or (median_rate(ej.out_dir(pace_from)) if pace_from else None)
             rows[(t, "expert")] = {"task": t, "algo": "expert", **dict.fromkeys(STATES, 0),
                                    "pending": 1, "why_stale": "", "env_steps_left": left,
                                    "core_h_left": left / rate / 3600 if rate else 0.0,

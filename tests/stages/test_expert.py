@@ -357,12 +357,19 @@ def test_train_expert_paper_recipe_trains_on_2000_step_episodes_in_its_own_tree(
 
 
 def test_run_all_dry_run_plans_the_recipe_expert_at_its_iterations(tmp_path):
+    # our Walker expert's measured pace (20,000 env steps/s) prices the recipe's
+    (tmp_path / "experts/walker").mkdir(parents=True)
+    (tmp_path / "experts/walker/timing.csv").write_text(
+        "iter,sample_s,update_s,steps_per_s\n0,1,1,20000\n"
+    )
     result = runner.invoke(app, ["run-all", "--experts", "paper-recipe", "--tasks", "walker",
                                  "--algos", "bc", "--preset", "paper", "--dry-run",
                                  "--results", str(tmp_path)])  # fmt: skip
     assert result.exit_code == 0, result.output
-    assert "walker" in result.output and "expert" in result.output
-    assert f"{481 * 50000:,}" in result.output  # the recipe's 481 iterations, not the registry's
+    row = next(line for line in result.output.splitlines() if line.startswith("walker  ")
+               and " expert " in line)  # fmt: skip
+    assert f"{481 * 50000:,}" in row  # the recipe's 481 iterations, not the registry's
+    assert row.split()[-1] == f"{481 * 50000 / 20000 / 3600:.1f}"
 
 
 @pytest.mark.parametrize(
