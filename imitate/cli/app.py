@@ -237,7 +237,7 @@ def sample_data_cmd(
     t, results = task_and_results(task, seed, results, experts)
     task = t.name
     positive("--trajectories", trajectories)
-    from imitate.stages.demos import data_dir, load_dataset, sample_data, subsample
+    from imitate.stages.demos import data_dir, pairs_per_size, sample_data
 
     if not show:
         positive("--workers", workers)
@@ -248,14 +248,11 @@ def sample_data_cmd(
             f"{meta['pairs']} pairs, expert return "
             f"{meta['return_mean']:.2f} +/- {meta['return_std']:.2f} -> {data_dir(results, task)}"
         )
-    data = load_dataset(data_dir(results, task) / "demos.npz", t)
+    sizes = pairs_per_size(results, t)
     typer.echo(f"dataset size -> (s, a) pairs after subsampling every {t.subsample_every}:")
     typer.echo(f"{'trajectories':>12} {'ours':>6} {'paper':>6}")
     for k, paper in zip(t.dataset_sizes, t.paper_pairs, strict=True):
-        ours = (
-            str(len(subsample(data, k, t.subsample_every).obs)) if k <= len(data.lengths) else "-"
-        )
-        typer.echo(f"{k:>12} {ours:>6} {paper:>6}")
+        typer.echo(f"{k:>12} {sizes.get(k, '-'):>6} {paper:>6}")
 
 
 # Registered here in the order of the README's Commands block

@@ -22,9 +22,10 @@ import pandas as pd
 from imitate.registry.algorithms import display
 from imitate.registry.tasks import ALGO_VERSIONS, Task
 from imitate.report.tables import expert_gain
-from imitate.stages.demos import load_dataset
+from imitate.stages.demos import dataset_file, load_dataset
 from imitate.stages.imitation import run_dir
 from imitate.store.lineage import describe
+from imitate.store.pairs import PAIRS_FILE, load_pairs
 from imitate.store.runs import ImitateError, dataset_digest, recorded_staleness
 
 DISC_FROM = 25
@@ -33,9 +34,9 @@ DISC_FROM = 25
 
 def _first_k(results: Path, task: Task, k: int) -> str:
     """The first k dataset trajectories' true returns and lengths, as a line."""
-    path = results / "data" / task.name / "demos.npz"
+    path = dataset_file(results, task.name)
     try:
-        data = load_dataset(path, task)
+        data = load_pairs(path, task) if path.name == PAIRS_FILE else load_dataset(path, task)
     except ImitateError as e:
         return f"- dataset: {e}"
     rets, lens = data.returns[:k], data.lengths[:k]

@@ -25,6 +25,14 @@ from imitate.registry.tasks import Task
 from imitate.sim.rollout import ORDERS, sample_as_pool
 from imitate.sim.samplers import make_sampler
 from imitate.stages.harness import load_policy
+from imitate.store.pairs import (
+    COMMIT_LIMIT,
+    PAIRS_FILE,
+    Pairs,
+    load_pairs,
+    save_pairs,
+    source_sha256,
+)
 from imitate.store.runs import (
     ImitateError,
     atomic_write_bytes,
@@ -143,6 +151,10 @@ def save_final_obs(path: Path, final: np.ndarray) -> None:
 
 def load_dataset(path: Path, task: Task) -> Dataset:
     """Read and validate a dataset file for ``task``; every defect is an ``ImitateError``."""
+    if not path.is_file() and (path.parent / PAIRS_FILE).is_file():
+        raise ImitateError(f"missing dataset {path}: only its training pairs, {PAIRS_FILE}, are "
+                           f"here; `imitate sample-data {task.name} --force` regenerates the "
+                           "whole file, with other trajectories on other hardware")  # fmt: skip
     if not path.is_file():
         raise ImitateError(f"missing dataset {path}; run `imitate sample-data {task.name}`")
     try:
@@ -172,9 +184,51 @@ def load_dataset(path: Path, task: Task) -> Dataset:
 
 
 def load_demos(results: Path, task: Task, k: int) -> Demos:
-    """The paper's expert pairs for dataset size ``k`` (protocol §1.3)."""
-    data = load_dataset(data_dir(results, task.name) / "demos.npz", task)
-    return subsample(data, k, task.subsample_every)
+    """The paper's expert pairs for dataset size ``k`` (protocol §1.3).
+
+    From ``demos.npz``, or where only its ``pairs.npz`` is at hand (Humanoid's in a fresh
+    checkout), from that: the same arrays.
+    """
+    d = data_dir(results, task.name)
+    if not (d / "demos.npz").exists() and (d / PAIRS_FILE).exists():
+        return Demos(*load_pairs(d / PAIRS_FILE, task).first(k), k)
+    return subsample(load_dataset(d / "demos.npz", task), k, task.subsample_every)
+
+
+def dataset_file(results: Path, task: str) -> Path:
+    """The file a run reads its pairs from: ``demos.npz``, else its ``pairs.npz`` if present."""
+    d = data_dir(results, task)
+    return d / PAIRS_FILE if not (d / "demos.npz").exists() and (d / PAIRS_FILE).exists() \
+        else d / "demos.npz"  # fmt: skip
+
+
+def pairs_per_size(results: Path, task: Task) -> dict[int, int]:
+    """Pairs after subsampling for each of the task's dataset sizes the dataset holds."""
+    path = dataset_file(results, task.name)
+    if path.name == PAIRS_FILE:
+        counts = load_pairs(path, task).counts
+        return {k: int(counts[:k].sum()) for k in task.dataset_sizes if k <= len(counts)}
+    data = load_dataset(path, task)
+    return {k: len(subsample(data, k, task.subsample_every).obs)
+            for k in task.dataset_sizes if k <= len(data.lengths)}  # fmt: skip
+
+
+def write_pairs(out: Path, task: Task, data: Dataset) -> None:
+    """``pairs.npz`` beside a ``demos.npz`` over ``pairs.COMMIT_LIMIT``; none beside a smaller."""
+    demos_path, path = out / "demos.npz", out / PAIRS_FILE
+    if demos_path.stat().st_size <= COMMIT_LIMIT:
+        path.unlink(missing_ok=True)
+        return
+    source = file_sha256(demos_path)
+    if path.exists() and source_sha256(path) == source:
+        return
+    k = min(max(task.dataset_sizes), len(data.lengths))
+    every = task.subsample_every
+    sub = subsample(data, k, every)
+    # len(range(offset, n, f)) per trajectory: how many of its pairs ``subsample`` keeps
+    counts = np.maximum(0, -(-(data.lengths[:k] - subsample_offsets(k, every)) // every))
+    save_pairs(path, Pairs(task.name, sub.obs, sub.acts, sub.time, counts, data.lengths,
+                           data.returns, every, source))  # fmt: skip
 
 
 def dataset_sha256(data: Dataset) -> str:
@@ -234,7 +288,10 @@ def sample_data(
         old.get("sampling"),
     ) == (digest, seed, n, sampling)
     if not force and same_recipe and demos_path.exists():
-        load_dataset(demos_path, task)  # still valid?
+        write_pairs(out, task, load_dataset(demos_path, task))  # still valid? its pairs too
+        return old
+    if not force and same_recipe and (out / PAIRS_FILE).exists():
+        load_pairs(out / PAIRS_FILE, task)  # the committed pairs stand in for demos.npz
         return old
     clean_stale_tmp(out)
     sampler = make_sampler(task, backend=backend)
@@ -248,6 +305,7 @@ def sample_data(
     rand = sampler.sample(sampler.random_actor(), seed=(seed, 0x2A4D), episodes=RANDOM_EPISODES)
     save_dataset(demos_path, data)
     save_final_obs(out / "final_obs.npy", batch.final_obs)
+    write_pairs(out, task, data)
     returns = data.returns
     meta = {
         "task": task.name,

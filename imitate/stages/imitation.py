@@ -27,7 +27,7 @@ from imitate.registry.config import GAILConfig, SamplerConfig, TRPOConfig, apply
 from imitate.registry.tasks import Task
 from imitate.sim.rollout import evaluate
 from imitate.sim.samplers import make_sampler, sampler_config
-from imitate.stages.demos import Demos, data_dir, file_sha256, load_demos
+from imitate.stages.demos import Demos, dataset_file, load_demos
 from imitate.stages.harness import (
     BUDGET_EVAL_EPISODES,
     BUDGET_EVAL_EVERY,
@@ -40,6 +40,7 @@ from imitate.store.identity import is_done, refuse_to_replace
 from imitate.store.runs import (
     CSVLog,
     ImitateError,
+    dataset_digest,
     ensure_writable,
     provenance,
     read_json,
@@ -115,7 +116,7 @@ def run(
         raise ImitateError(f"--causal-entropy applies to TRPO methods, not {algo}")
     torch.set_num_threads(1)
     demos = load_demos(results, task, trajectories)
-    demos_file = data_dir(results, task.name) / "demos.npz"
+    demos_file = dataset_file(results, task.name)
     out = run_dir(results, task.name, algo, trajectories, seed, causal_entropy, root)
     config: dict[str, Any] = {
         "task": task.name,
@@ -128,7 +129,8 @@ def run(
         "env_id": task.env_id,
         "dataset": {
             "path": str(demos_file),
-            "sha256": file_sha256(demos_file),
+            # the demos.npz's hash, whichever file was read (a pairs.npz records its source)
+            "sha256": dataset_digest(results, task.name),
             "pairs": len(demos.obs),
         },  # fmt: skip
         "task_spec": dataclasses.asdict(task),

@@ -237,16 +237,26 @@ _DIGESTS: dict[tuple[str, int, int], str] = {}
 
 
 def dataset_digest(results: Path, task: str) -> str | None:
-    """sha256 of the task's ``demos.npz`` (cached by path, size and mtime; None if missing)."""
-    path = results / "data" / task / "demos.npz"
-    try:
-        st = path.stat()
-    except OSError:
-        return None
-    key = (str(path.resolve()), st.st_size, st.st_mtime_ns)
-    if key not in _DIGESTS:
-        _DIGESTS[key] = file_sha256(path)
-    return _DIGESTS[key]
+    """sha256 of the task's ``demos.npz`` (cached by path, size and mtime; None if missing).
+
+    Without ``demos.npz``, the hash its committed ``pairs.npz`` was cut from (``pairs``).
+    """
+    from imitate.store.pairs import PAIRS_FILE, source_sha256
+
+    d = results / "data" / task
+    for path in (d / "demos.npz", d / PAIRS_FILE):
+        try:
+            st = path.stat()
+        except OSError:
+            continue
+        key = (str(path.resolve()), st.st_size, st.st_mtime_ns)
+        if key not in _DIGESTS:
+            digest = file_sha256(path) if path.name == "demos.npz" else source_sha256(path)
+            if digest is None:
+                return None
+            _DIGESTS[key] = digest
+        return _DIGESTS[key]
+    return None
 
 
 def recorded_staleness(

@@ -123,8 +123,10 @@ def _job_inputs(job: Job, results: Path) -> dict[str, bytes]:
     """Files a job needs, relative to the results directory, for executors without shared disk."""
     files: dict[str, bytes] = {}
     if job.kind == "run":
-        rel = Path("data") / job.task / "demos.npz"
-        files[str(rel)] = (results / rel).read_bytes()
+        from imitate.stages.demos import dataset_file
+
+        path = dataset_file(results, job.task)  # demos.npz, or the pairs.npz cut from it
+        files[str(path.relative_to(results))] = path.read_bytes()
     ckpt = job.out_dir(results) / "checkpoint.pt"
     if ckpt.exists():  # resume where an interrupted attempt stopped
         files[str(ckpt.relative_to(results))] = ckpt.read_bytes()

@@ -75,10 +75,10 @@ def dataset_staleness(task: str, results: Path, expert_pending: bool = False) ->
     ``expert_pending`` (the sweep will train the expert on first), ``expert still training``.
     A dataset without ``meta.json``'s expert hash (brought from elsewhere) is kept as is.
     """
-    from imitate.stages.demos import SAMPLING_VERSION, data_dir, file_sha256
+    from imitate.stages.demos import SAMPLING_VERSION, data_dir, dataset_file, file_sha256
 
     d = data_dir(results, task)
-    if not (d / "demos.npz").exists():
+    if not dataset_file(results, task).exists():  # demos.npz, or the pairs.npz cut from it
         return "no dataset"
     meta = _meta(d)
     recorded = meta.get("expert_sha256")
