@@ -178,3 +178,19 @@ def test_pairs_only_show_and_what_needs_the_whole_file(pairs_only):
     assert result.exit_code == 0 and "           4     80     80" in result.output
     with pytest.raises(ImitateError, match=r"only its training pairs, pairs\.npz, are here"):
         load_dataset(results / "data/cartpole/demos.npz", CARTPOLE)
+
+
+def test_an_executor_without_shared_disk_ships_the_pairs(pairs_only):
+    from imitate.sweep.executors import _job_inputs, run_packed
+    from imitate.sweep.jobs import Job
+
+    results, full = pairs_only
+    job = Job("run", "cartpole", "bc", 7, 0, 0.0, 20)
+    inputs = _job_inputs(job, results)
+    assert set(inputs) == {"data/cartpole/pairs.npz"}
+    _, files = run_packed(job, inputs, force=False)
+    args = ["run", "bc", "cartpole", "--trajectories", "7", "--iterations", "20"]
+    assert runner.invoke(app, [*args, "--results", str(full)]).exit_code == 0
+    want = json.loads((job.out_dir(full) / "eval.json").read_text())
+    got = json.loads(files[str(job.out_dir(results).relative_to(results) / "eval.json")])
+    assert got["returns"] == want["returns"]
