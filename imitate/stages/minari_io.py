@@ -32,6 +32,7 @@ from imitate.stages.demos import (
     load_dataset,
     save_dataset,
     save_final_obs,
+    write_pairs,
 )
 from imitate.store.runs import ImitateError, corrupt, provenance, read_json, write_json
 
@@ -160,6 +161,7 @@ def import_minari(task: Task, results: Path, dataset_id: str,
     save_dataset(d / "demos.npz", data)
     load_dataset(d / "demos.npz", task)  # the same checks as any dataset: shapes, finiteness
     save_final_obs(d / "final_obs.npy", np.stack(final))
+    write_pairs(d, task, data)  # a dataset too large to commit keeps its training pairs
     returns = data.returns
     sampler = make_sampler(task)
     rand = sampler.sample(sampler.random_actor(), seed=(0, 0x2A4D), episodes=50)
