@@ -166,18 +166,14 @@ def _paper_cell(task: str, algo: str, k: int, lam: float) -> pd.Series | None:
     return p.iloc[0] if len(p) else None
 
 
-def _finished_means(cell: Path, root: Path, task: str, algo: str) -> list[float]:
-    """The eval means of ``cell``'s finished runs of the current code and dataset."""
-    digest, means = dataset_digest(root, task), []
-    for ev in sorted(cell.glob("seed-*/eval.json")):
-        try:
-            cfg = json.loads((ev.parent / "config.json").read_text())
-            mean = float(json.loads(ev.read_text())["mean"])
-        except (OSError, ValueError, KeyError, TypeError):
-            continue
-        if recorded_staleness(cfg, ALGO_VERSIONS.get(algo), digest) is None:
-            means.append(mean)
-    return means
+def _finished_means(root: Path, task: str, algo: str, k: int, lam: float) -> list[float]:
+    """The per-run means of the cell's finished runs of the current code and dataset."""
+    from imitate.report.tables import collect
+
+    runs = collect(root).runs
+    sel = runs[(runs.task == task) & (runs.algo == algo) & (runs.trajectories == k)
+               & (runs.causal_entropy.astype(float) == lam) & (runs.stale == "")]  # fmt: skip
+    return [float(m) for m in sel.mean_return]
 
 
 OTHER_SOURCES = (("authors", "the authors' experts"),
@@ -196,7 +192,7 @@ def _on_other_experts(
         root = results / tree
         if not (root / "experts" / task).is_dir() or row is None:
             continue
-        means = _finished_means(run_dir(root, task, algo, k, 0, lam).parent, root, task, algo)
+        means = _finished_means(root, task, algo, k, lam)
         ours_in = abs(ours - row["mean"]) <= row["band"]
         if not means:
             lines.append(f"- on {name}: not run; verdict: {expert_verdict(None, ours_in)}")
