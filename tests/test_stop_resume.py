@@ -108,6 +108,33 @@ def test_a_checkpoint_of_an_older_algorithm_or_dataset_is_not_resumed(cartpole_r
     assert again == resumed  # started over from iteration 0: the same seed gives the same run
 
 
+def test_a_sweep_says_when_a_run_in_flight_must_start_again(cartpole_results, capsys):
+    # GIVEN a run stopped in flight whose dataset was resampled since, WHEN a sweep reaches it,
+    # THEN it starts again from iteration 0 (its checkpoint is of another experiment) and says
+    # so in one line; a run in flight on the same dataset resumes without a word.
+    from imitate.sweep.executors import execute
+
+    job = sweep.Job("run", "cartpole", "gail", 4, 0, 0.0, 3, 500)
+    for resampled in (False, True):
+        shutil.rmtree(_out(cartpole_results, k=4), ignore_errors=True)
+        with pytest.raises(RunStopped):
+            imitation.run(CARTPOLE, "gail", 4, 0, cartpole_results, iterations=3,
+                          batch_size=500, stop=lambda: True)  # fmt: skip
+        path = _out(cartpole_results, k=4) / "config.json"
+        if resampled:
+            good = json.loads(path.read_text())
+            path.write_text(
+                json.dumps({**good, "dataset": {**good["dataset"], "sha256": "0" * 64}})
+            )
+        capsys.readouterr()
+        assert execute(job, cartpole_results)["status"] == "done"
+        err = capsys.readouterr().err
+        warning = ("warning: gail cartpole k=4 seed=0 was in flight as another experiment "
+                   "(dataset resampled): it starts again from iteration 0")  # fmt: skip
+        assert (warning in err) == resampled, err
+        assert len(_rows(_out(cartpole_results, k=4))) == 3
+
+
 def _finished(results, k, train_s):
     out = _out(results, k=k)
     out.mkdir(parents=True)

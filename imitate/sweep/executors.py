@@ -6,6 +6,7 @@ import contextlib
 import dataclasses
 import json
 import os
+import sys
 import time
 import traceback
 from collections.abc import Callable
@@ -26,11 +27,6 @@ from imitate.store.runs import (
 )
 from imitate.sweep.jobs import Job
 from imitate.sweep.state import Deadline, recorded_seed, staleness
-
-
-def not_stale(path: Path, job: Job, results: Path | None = None) -> bool:
-    """Whether ``path`` records exactly ``job`` (``jobstate.staleness`` finds nothing)."""
-    return staleness(path, job, results) is None
 
 
 def execute(
@@ -63,9 +59,12 @@ def execute(
         else:
             from imitate.stages.imitation import run
 
-            stale = (out / "config.json").exists() and not not_stale(
-                out / "config.json", job, results
-            )  # a run of another budget or dataset in this place: this sweep's replaces it
+            why = staleness(out / "config.json", job, results) if (
+                out / "config.json").exists() else None  # fmt: skip
+            stale = why is not None  # a run of another budget or dataset here: this one replaces it
+            if stale and (out / "checkpoint.pt").exists():
+                print(f"warning: {job.label} was in flight as another experiment ({why}): it "
+                      "starts again from iteration 0", file=sys.stderr)  # fmt: skip
             record = run(get_task(job.task), job.algo_ref or job.algo, job.trajectories, job.seed,
                          results,
                          job.iterations, job.batch_size, job.causal_entropy, None,
