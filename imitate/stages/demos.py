@@ -189,10 +189,10 @@ def load_demos(results: Path, task: Task, k: int) -> Demos:
     From ``demos.npz``, or where only its ``pairs.npz`` is at hand (Humanoid's in a fresh
     checkout), from that: the same arrays.
     """
-    d = data_dir(results, task.name)
-    if not (d / "demos.npz").exists() and (d / PAIRS_FILE).exists():
-        return Demos(*load_pairs(d / PAIRS_FILE, task).first(k), k)
-    return subsample(load_dataset(d / "demos.npz", task), k, task.subsample_every)
+    path = dataset_file(results, task.name)
+    if path.name == PAIRS_FILE:
+        return Demos(*load_pairs(path, task).first(k), k)
+    return subsample(load_dataset(path, task), k, task.subsample_every)
 
 
 def dataset_file(results: Path, task: str) -> Path:
