@@ -36,6 +36,7 @@ from imitate.store.pairs import (
 from imitate.store.runs import (
     ImitateError,
     atomic_write_bytes,
+    cached_digest,
     clean_stale_tmp,
     corrupt,
     ensure_writable,
@@ -219,7 +220,7 @@ def write_pairs(out: Path, task: Task, data: Dataset) -> None:
     if demos_path.stat().st_size <= COMMIT_LIMIT:
         path.unlink(missing_ok=True)
         return
-    source = file_sha256(demos_path)
+    source = cached_digest(demos_path)  # the hash a run of this process records too
     if path.exists() and source_sha256(path) == source:
         return
     k = min(max(task.dataset_sizes), len(data.lengths))

@@ -229,11 +229,35 @@ def ensure_writable(directory: Path) -> None:
 
 
 def file_sha256(path: Path) -> str:
-    """Content hash of a file."""
-    return hashlib.sha256(path.read_bytes()).hexdigest()
+    """Content hash of a file, read in 1 MiB pieces (Humanoid's dataset is 250 MB)."""
+    h = hashlib.sha256()
+    with path.open("rb") as f:
+        while piece := f.read(1 << 20):
+            h.update(piece)
+    return h.hexdigest()
 
 
 _DIGESTS: dict[tuple[str, int, int], str] = {}
+
+
+def cached_digest(path: Path) -> str | None:
+    """A dataset file's hash, remembered by path, size and mtime; None if missing or unreadable.
+
+    ``demos.npz``: its ``file_sha256``; a pairs file: the ``demos.npz`` hash it records.
+    """
+    from imitate.store.pairs import source_sha256
+
+    try:
+        st = path.stat()
+    except OSError:
+        return None
+    key = (str(path.resolve()), st.st_size, st.st_mtime_ns)
+    if key not in _DIGESTS:
+        digest = file_sha256(path) if path.name == "demos.npz" else source_sha256(path)
+        if digest is None:
+            return None
+        _DIGESTS[key] = digest
+    return _DIGESTS[key]
 
 
 def dataset_digest(results: Path, task: str) -> str | None:
@@ -241,21 +265,12 @@ def dataset_digest(results: Path, task: str) -> str | None:
 
     Without ``demos.npz``, the hash its committed ``pairs.npz`` was cut from (``pairs``).
     """
-    from imitate.store.pairs import PAIRS_FILE, source_sha256
+    from imitate.store.pairs import PAIRS_FILE
 
     d = results / "data" / task
     for path in (d / "demos.npz", d / PAIRS_FILE):
-        try:
-            st = path.stat()
-        except OSError:
-            continue
-        key = (str(path.resolve()), st.st_size, st.st_mtime_ns)
-        if key not in _DIGESTS:
-            digest = file_sha256(path) if path.name == "demos.npz" else source_sha256(path)
-            if digest is None:
-                return None
-            _DIGESTS[key] = digest
-        return _DIGESTS[key]
+        if path.exists():
+            return cached_digest(path)
     return None
 
 

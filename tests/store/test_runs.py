@@ -1,5 +1,6 @@
 """The run-file layer (``imitate.store.runs``) and config validation, tested directly."""
 
+import hashlib
 import json
 import os
 import subprocess
@@ -10,6 +11,7 @@ import pytest
 
 from imitate.registry import config
 from imitate.store import identity, runs
+from imitate.store.runs import cached_digest, file_sha256
 
 
 def test_atomic_write_leaves_the_old_file_when_the_writer_dies(tmp_path, monkeypatch):
@@ -168,3 +170,16 @@ def test_git_revision_names_this_checkout_and_sees_its_changes(tmp_path):
     status = subprocess.run(cmd, cwd=repo, capture_output=True, text=True).stdout
     expected = head.stdout.strip() + ("-dirty" if status.strip() else "")
     assert git_revision() == expected
+
+
+def test_file_sha256_reads_in_pieces_and_cached_digest_follows_the_file(tmp_path):
+    path = tmp_path / "demos.npz"
+    data = bytes(range(256)) * 9000  # 2.2 MiB: three pieces
+    path.write_bytes(data)
+    assert file_sha256(path) == hashlib.sha256(data).hexdigest()
+    assert cached_digest(path) == hashlib.sha256(data).hexdigest()
+    path.write_bytes(data[:-1])  # another size: hashed again, not taken from the cache
+    assert cached_digest(path) == hashlib.sha256(data[:-1]).hexdigest()
+    assert cached_digest(tmp_path / "missing.npz") is None
+    (tmp_path / "pairs.npz").write_bytes(b"not a zip")  # a pairs file with no readable hash
+    assert cached_digest(tmp_path / "pairs.npz") is None
