@@ -13,7 +13,13 @@ from typing import Annotated
 
 import typer
 
-from imitate.cli.data import components_cmd, export_data_cmd, import_data_cmd, import_expert_cmd
+from imitate.cli.data import (
+    components_cmd,
+    draws_cmd,
+    export_data_cmd,
+    import_data_cmd,
+    import_expert_cmd,
+)
 from imitate.cli.options import (
     BackendOpt,
     BatchOpt,
@@ -259,6 +265,7 @@ def sample_data_cmd(
 app.command("import-expert")(import_expert_cmd)
 app.command("components")(components_cmd)
 app.command("sample-data")(sample_data_cmd)
+app.command("draws")(draws_cmd)
 app.command("export-data")(export_data_cmd)
 app.command("import-data")(import_data_cmd)
 app.command("run")(run_cmd)

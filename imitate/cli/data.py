@@ -106,6 +106,38 @@ def components_cmd(
 
 
 @clean_errors
+def draws_cmd(
+    task: TaskArg,
+    draws: Annotated[
+        int, typer.Option(help="Datasets to draw (those kept count).", metavar="N")
+    ] = 20,
+    results: ResultsOpt = Path("results"),
+    experts: ExpertsOpt = "ours",
+    force: Annotated[bool, typer.Option(help="Drop the draws already made.", metavar="")] = False,
+) -> None:
+    """Draw TASK's dataset again under other seeds: where its returns lie among theirs.
+
+    Each draw is the dataset ``sample-data --seed S`` would write, for S after the dataset's
+    own; ``draws.json`` beside it keeps every draw's trajectory returns and lengths, and the
+    report sets the dataset (and the paper's, on the authors' experts) among them.  Resumes.
+    Example: ``imitate draws mountaincar --experts authors --draws 200``
+    """
+    t, results = task_and_results(task, 0, results, experts)
+    positive("--draws", draws)
+    from imitate.report.draws import first_k_shares
+    from imitate.stages.draws import sample_draws
+
+    rec = sample_draws(t, results, draws, force, log=typer.echo)
+    path = results / "data" / t.name / "draws.json"
+    typer.echo(f"{t.name}: {len(rec['seeds'])} draws beside the dataset (seed "
+               f"{rec['dataset']['seed']}) -> {path}")  # fmt: skip
+    for row in first_k_shares(t, rec):
+        typer.echo(f"  first {row['k']:>4}: draws {row['median']:.2f} (95% of draws "
+                   f"{row['low']:.2f} to {row['high']:.2f}); the dataset's {row['dataset']:.2f}, "
+                   f"at or above {100 * row['share']:.0f}% of draws")  # fmt: skip
+
+
+@clean_errors
 def export_data_cmd(
     task: TaskArg,
     minari: Annotated[

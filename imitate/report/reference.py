@@ -42,8 +42,8 @@ class _ArraysOnly(pickle.Unpickler):
         return super().find_class(module, name)
 
 
-def read_results(name: str) -> pd.DataFrame:
-    """One results file, one row per run: task, algo, causal_entropy, trajectories, run, returns."""
+def _records(name: str) -> tuple[dict[str, np.ndarray], dict[str, int], list]:
+    """One results file's integer columns, its object columns' positions, and its rows."""
     import h5py
 
     path = ho2016_file("results", f"{name}_results.h5")
@@ -54,7 +54,12 @@ def read_results(name: str) -> pd.DataFrame:
         items = [x.decode() for x in g["block1_items"][...]]
         blob = bytes(g["block1_values"][0])
     objs = _ArraysOnly(io.BytesIO(blob), encoding="latin1").load()
-    col = {c: i for i, c in enumerate(items)}
+    return ints, {c: i for i, c in enumerate(items)}, objs
+
+
+def read_results(name: str) -> pd.DataFrame:
+    """One results file, one row per run: task, algo, causal_entropy, trajectories, run, returns."""
+    ints, col, objs = _records(name)
     rows = []
     for i, r in enumerate(objs):
         algo, lam = ALGS[r[col["alg"]]]
@@ -64,6 +69,21 @@ def read_results(name: str) -> pd.DataFrame:
                      "episodes": len(returns), "mean_return": float(returns.mean()),
                      "returns": returns})  # fmt: skip
     return pd.DataFrame(rows)
+
+
+@cache
+def paper_datasets() -> dict[str, np.ndarray]:
+    """Per task, the returns of the paper's own dataset trajectories in stored order.
+
+    Every run's row repeats its task's (``ex_traj_returns``): 16 classic, 21 Reacher, 243
+    Humanoid trajectories, whose mean and population std are Table 1's expert column.
+    """
+    out: dict[str, np.ndarray] = {}
+    for name in RESULT_FILES:
+        _, col, objs = _records(name)
+        for r in objs:
+            out.setdefault(r[col["task"]], np.asarray(r[col["ex_traj_returns"]], np.float64))
+    return out
 
 
 @cache

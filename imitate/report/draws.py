@@ -1,0 +1,121 @@
+"""How typical is each dataset: where it lies among other draws of its expert (no torch).
+
+Reads the ``draws.json`` that ``imitate draws`` writes beside a dataset (``results/data/TASK``,
+and the other expert sources' trees).  For the whole dataset and for the first k trajectories
+of each dataset size (what a cell's algorithm sees), the draws' median and middle 95%, and the
+dataset's mean return with the share of draws at or below it.  On the authors' experts the
+paper's own dataset is set among the same draws, since their expert made it too: its
+trajectories' returns in stored order where the authors' raw results hold them (classic
+control, Reacher), Table 1's mean of the whole dataset elsewhere.  A share near 0 or 1 says
+that a dataset is an unusual draw of its expert under the paper's rule; an env that changed
+since 2016 would put the paper's dataset there too.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from imitate.registry.tasks import TASKS, Task
+from imitate.report.tables import write_table
+
+SOURCES = (("ours", ""), ("authors' experts", "authors"), ("paper recipe", "paper-recipe"))
+"""The expert sources (report name, tree under ``results``) whose datasets may have draws."""
+
+
+def share_at_or_below(values: Any, x: float) -> float:
+    """The share of ``values`` at or below ``x``: where ``x`` lies among the draws (0 to 1)."""
+    v = np.asarray(values, np.float64)
+    if not len(v):
+        raise ValueError("no draws")
+    return float(np.mean(v <= x))
+
+
+def first_k_shares(
+    task: Task, rec: dict[str, Any], paper: np.ndarray | None = None,
+    paper_mean: float | None = None,
+) -> list[dict[str, Any]]:  # fmt: skip
+    """Per k, the draws' first-k mean returns against the dataset's and the paper dataset's.
+
+    k: every dataset size below the stored count, then all stored trajectories.  ``paper``:
+    the paper's trajectory returns in stored order; ``paper_mean``: its whole dataset's mean
+    alone (Table 1), for the last row.
+    """
+    draws = [np.asarray(r, np.float64) for r in rec["returns"]]
+    if not draws:
+        raise ValueError("no draws")
+    ours = np.asarray(rec["dataset"]["returns"], np.float64)
+    stored = min(len(ours), *(len(d) for d in draws))
+    ks = [k for k in task.dataset_sizes if k < stored] + [stored]
+    rows = []
+    for k in ks:
+        means = np.array([d[:k].mean() for d in draws])
+        row = {"k": k, "median": float(np.median(means)), "low": float(np.quantile(means, 0.025)),
+               "high": float(np.quantile(means, 0.975)), "dataset": float(ours[:k].mean()),
+               "share": share_at_or_below(means, ours[:k].mean())}  # fmt: skip
+        whole = paper_mean if k == stored else None
+        theirs = float(paper[:k].mean()) if paper is not None and k <= len(paper) else whole
+        if theirs is not None:
+            row.update(paper=theirs, paper_share=share_at_or_below(means, theirs))
+        rows.append(row)
+    return rows
+
+
+def draws_table(results: Path) -> pd.DataFrame:
+    """One row per source, task and k with draws: the draws beside the dataset and the paper's."""
+    from imitate.registry.paper import paper_results
+    from imitate.report.reference import paper_datasets
+
+    t1 = paper_results()
+    t1 = t1[(t1.source == "Table 1") & (t1.algo == "expert")].set_index("task")["mean"]
+    rows = []
+    for label, tree in SOURCES:
+        for name, task in TASKS.items():
+            d = (results / tree if tree else results) / "data" / name
+            try:
+                rec = json.loads((d / "draws.json").read_text())  # ``imitate draws`` writes it
+                meta = json.loads((d / "meta.json").read_text())
+                shares = first_k_shares(
+                    task, rec, paper_datasets().get(name) if tree == "authors" else None,
+                    float(t1[name]) if tree == "authors" and name in t1 else None,
+                )  # fmt: skip
+            except (OSError, ValueError, KeyError, TypeError):
+                continue
+            earlier = rec["dataset"].get("demos_sha256") != meta.get("demos_sha256")
+            for r in shares:
+                rows.append({
+                    "experts": label + (" (draws of an earlier dataset)" if earlier else ""),
+                    "task": name, "first k": r["k"], "draws": len(rec["returns"]),
+                    "draws' median": round(r["median"], 2),
+                    "95% of draws": f"{r['low']:.2f} to {r['high']:.2f}",
+                    "dataset": round(r["dataset"], 2),
+                    "dataset: share of draws at or below": round(r["share"], 3),
+                    "paper's dataset": round(r["paper"], 2) if "paper" in r else "—",
+                    "paper's: share at or below":
+                        round(r["paper_share"], 3) if "paper" in r else "—",
+                })  # fmt: skip
+    return pd.DataFrame(rows)
+
+
+def draws_sections(results: Path, out: Path) -> list[str]:
+    """The report's section on dataset draws (none without a ``draws.json``)."""
+    table = draws_table(results)
+    if not len(table):
+        return []
+    return [
+        "## How typical is each dataset: other draws of its expert by the same rule",
+        "",
+        "`imitate draws TASK` samples the dataset again under other seeds (each what "
+        "`sample-data --seed S` would write: the stochastic expert, the paper's pool). Per "
+        "first k trajectories (what a cell of size k sees; the last row, all stored), the "
+        "draws' mean returns against the dataset's and, on the authors' experts, the paper's "
+        "own dataset's (its trajectories from the authors' raw results; Table 1's mean of the "
+        "whole dataset elsewhere). A share near 0 or 1 marks an unusual draw:",
+        "",
+        write_table(out, "draws", table),
+        "",
+    ]
