@@ -20,7 +20,7 @@ import numpy as np
 import pandas as pd
 
 from imitate.registry.algorithms import display
-from imitate.registry.tasks import ALGO_VERSIONS, Task
+from imitate.registry.tasks import ALGO_VERSIONS, Task, get_task
 from imitate.report.tables import expert_gain
 from imitate.stages.demos import dataset_file, load_dataset
 from imitate.stages.imitation import run_dir
@@ -43,7 +43,25 @@ def _first_k(results: Path, task: Task, k: int) -> str:
     full = int((lens == lens.max()).sum())
     return (f"- dataset: the first {len(rets)} trajectories return "
             f"{', '.join(f'{r:.1f}' for r in rets)} (mean {rets.mean():.2f}); "
-            f"{full} of {len(lens)} run {lens.max()} steps, the shortest {lens.min()}")  # fmt: skip
+            f"{full} of {len(lens)} run {lens.max()} steps, the shortest {lens.min()}"
+            f"{_among_draws(results, task, k)}")  # fmt: skip
+
+
+def _among_draws(results: Path, task: Task, k: int, subject: str = "that mean") -> str:
+    """Where the dataset's first-k mean lies among ``imitate draws``' draws, or nothing."""
+    from imitate.report.draws import first_k_shares
+
+    d = results / "data" / task.name
+    try:
+        rec, meta = (json.loads((d / f).read_text()) for f in ("draws.json", "meta.json"))
+        if rec["dataset"]["demos_sha256"] != meta.get("demos_sha256"):
+            return ""  # draws of an earlier dataset
+        row = next(r for r in first_k_shares(task, rec) if r["k"] == k)
+    except (OSError, ValueError, KeyError, TypeError, StopIteration):
+        return ""
+    return (f"; {subject} is at or above {100 * row['share']:.0f}% of {len(rec['returns'])} "
+            f"draws of its expert (`imitate draws`: median {row['median']:.2f}, 95% within "
+            f"{row['low']:.2f} to {row['high']:.2f})")  # fmt: skip
 
 
 def _rollouts(ev: dict[str, Any], horizon: int) -> str:
@@ -199,11 +217,13 @@ def _on_other_experts(
             continue
         theirs = float(np.mean(means))
         theirs_in = abs(theirs - row["mean"]) <= row["band"]
+        among = _among_draws(root, get_task(task), k, "its dataset's first-k mean")
         lines.append(f"- on {name}: {theirs:.2f} over {len(means)} run"
                      f"{'s' * (len(means) != 1)} ({root}): "
                      f"{'in band' if theirs_in else 'OUTSIDE the band'}, "
                      f"{theirs - row['mean']:+.2f}; "
-                     f"verdict: {expert_verdict(theirs_in, ours_in)}")  # fmt: skip
+                     f"verdict: {expert_verdict(theirs_in, ours_in)}"
+                     f"{among}")  # fmt: skip
     return lines
 
 

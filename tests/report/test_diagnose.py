@@ -250,3 +250,24 @@ def test_diagnose_sets_the_cell_on_the_authors_data_beside_ours_with_its_verdict
     (results / "paper-recipe/experts/hopper").mkdir(parents=True)
     lines = diagnose(results, HOPPER, "gail", 4).splitlines()
     assert lines[4] == "- on our experts at the authors' recipe: not run; verdict: open"
+
+
+def test_diagnose_sets_the_first_k_among_the_datasets_draws(tmp_path):
+    results = _results(tmp_path)
+    _results(results / "authors")
+    (results / "authors/experts/hopper").mkdir(parents=True)
+    for root in (results, results / "authors"):
+        d = root / "data/hopper"
+        (d / "meta.json").write_text(json.dumps({"demos_sha256": "abc"}))
+        # four draws whose first 4 average 2000, 2500, 3000, 3500; the dataset's first 4, 2925
+        draws = [[m] * 5 for m in (2000.0, 2500.0, 3000.0, 3500.0)]
+        dataset = {"demos_sha256": "abc", "returns": [3500, 1200, 3600, 3400, 3000]}
+        rec = {"returns": draws, "dataset": dataset}
+        (d / "draws.json").write_text(json.dumps(rec))
+    lines = diagnose(results, HOPPER, "gail", 4).splitlines()
+    assert lines[4].endswith("600; that mean is at or above 50% of 4 draws of its expert "
+                             "(`imitate draws`: median 2750.00, 95% within 2037.50 to "
+                             "3462.50)")  # fmt: skip
+    assert "verdict: algorithm; its dataset's first-k mean is at or above 50% of 4" in lines[3]
+    (results / "data/hopper/meta.json").write_text(json.dumps({"demos_sha256": "new"}))
+    assert "draws" not in diagnose(results, HOPPER, "gail", 4).splitlines()[4]  # earlier data
