@@ -17,6 +17,7 @@ from imitate.cli.options import (
     clean_errors,
     expert_results,
     non_negative,
+    parse_sizes,
     positive,
     task_and_results,
 )
@@ -114,20 +115,29 @@ def draws_cmd(
     results: ResultsOpt = Path("results"),
     experts: ExpertsOpt = "ours",
     force: Annotated[bool, typer.Option(help="Drop the draws already made.", metavar="")] = False,
+    bc: Annotated[
+        str | None, typer.Option(help="Also run BC at these sizes on every draw.", metavar="LIST")
+    ] = None,
+    seeds: Annotated[
+        int | None, typer.Option(help="BC runs a draw (default: the task's).", metavar="N")
+    ] = None,
 ) -> None:
     """Draw TASK's dataset again under other seeds: where its returns lie among theirs.
 
     Each draw is the dataset ``sample-data --seed S`` would write, for S after the dataset's
     own; ``draws.json`` beside it keeps every draw's trajectory returns and lengths, and the
-    report sets the dataset (and the paper's, on the authors' experts) among them.  Resumes.
-    Example: ``imitate draws mountaincar --experts authors --draws 200``
+    report sets the dataset (and the paper's, on the authors' experts) among them.  With
+    ``--bc``, BC's runs on every draw too (each what ``imitate run bc`` makes on it).  Resumes.
+    Example: ``imitate draws mountaincar --experts authors --draws 20 --bc 1,4``
     """
     t, results = task_and_results(task, 0, results, experts)
     positive("--draws", draws)
+    positive("--seeds", seeds)
+    sizes = parse_sizes(bc, "--bc") if bc is not None else []
     from imitate.report.draws import first_k_shares
     from imitate.stages.draws import sample_draws
 
-    rec = sample_draws(t, results, draws, force, log=typer.echo)
+    rec = sample_draws(t, results, draws, force, typer.echo, sizes, seeds or t.seeds)
     path = results / "data" / t.name / "draws.json"
     typer.echo(f"{t.name}: {len(rec['seeds'])} draws beside the dataset (seed "
                f"{rec['dataset']['seed']}) -> {path}")  # fmt: skip

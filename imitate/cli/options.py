@@ -154,7 +154,7 @@ def non_negative(name: str, value: int) -> None:
         raise ImitateError(f"{name} must be >= 0, got {value}")
 
 
-def parse_sizes(text: str) -> list[int]:
+def parse_sizes(text: str, name: str = "--sizes") -> list[int]:
     """``--sizes 4,25``: positive dataset sizes (trajectories), comma-separated."""
     out = []
     for part in (x.strip() for x in text.split(",")):
@@ -163,11 +163,11 @@ def parse_sizes(text: str) -> list[int]:
         try:
             k = int(part)
         except ValueError:
-            raise ImitateError(f"--sizes: {part!r} is not a number of trajectories") from None
-        positive("--sizes", k)
+            raise ImitateError(f"{name}: {part!r} is not a number of trajectories") from None
+        positive(name, k)
         out.append(k)
     if not out:
-        raise ImitateError("--sizes names no dataset size")
+        raise ImitateError(f"{name} names no dataset size")
     return out
 
 

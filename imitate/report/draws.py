@@ -101,11 +101,66 @@ def draws_table(results: Path) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def bc_draws_table(results: Path) -> pd.DataFrame:
+    """The BC cell from draw to draw, beside the cell on the dataset itself and the paper's.
+
+    One row per source, task and k with BC runs on draws (``imitate draws --bc``).
+    """
+    from imitate.registry.paper import paper_cells
+    from imitate.report.tables import collect
+
+    paper = paper_cells()
+    paper = paper[(paper.algo == "bc") & (paper.causal_entropy.astype(float) == 0)]
+    rows = []
+    for label, tree in SOURCES:
+        root = results / tree if tree else results
+        runs = None
+        for name in TASKS:
+            try:
+                rec = json.loads((root / "data" / name / "draws.json").read_text())
+                cells, seeds = rec["bc"]["cells"], int(rec["bc"]["seeds"])
+            except (OSError, ValueError, KeyError, TypeError):
+                continue
+            if runs is None:
+                got = collect(root).runs
+                runs = got[(got.algo == "bc") & (got.stale == "")]
+            for k, per_draw in sorted(cells.items(), key=lambda kv: int(kv[0])):
+                means = np.array([np.mean(m) for m in per_draw], np.float64)
+                if not len(means):
+                    continue
+                row = {"experts": label, "task": name, "k": int(k), "draws": len(means),
+                       "BC runs a draw": seeds, "draws' median": round(float(np.median(means)), 2),
+                       "95% of draws": f"{np.quantile(means, 0.025):.2f} to "
+                                       f"{np.quantile(means, 0.975):.2f}"}  # fmt: skip
+                own = runs[(runs.task == name) & (runs.trajectories == int(k))].mean_return
+                row["on the dataset (Table 3)"] = round(float(own.mean()), 2) if len(own) else "—"
+                row["its share at or below"] = (
+                    round(share_at_or_below(means, float(own.mean())), 3) if len(own) else "—"
+                )
+                p = paper[(paper.task == name) & (paper.trajectories == int(k))]
+                row["paper"] = round(float(p["mean"].iloc[0]), 2) if len(p) else "—"
+                row["paper's share at or below"] = (
+                    round(share_at_or_below(means, float(p["mean"].iloc[0])), 3) if len(p) else "—"
+                )
+                rows.append(row)
+    return pd.DataFrame(rows)
+
+
 def draws_sections(results: Path, out: Path) -> list[str]:
     """The report's section on dataset draws (none without a ``draws.json``)."""
     table = draws_table(results)
     if not len(table):
         return []
+    bc = bc_draws_table(results)
+    bc_lines = [
+        "BC from draw to draw (`imitate draws TASK --bc SIZES`): each draw's BC cell is the mean "
+        "of its runs (the run `imitate run bc` makes on that dataset, seeds 0 to N-1), beside "
+        "the cell on the dataset itself (Table 3's runs) and the paper's. A paper's cell inside "
+        "the draws' 95% is one the draw of the dataset can explain:",
+        "",
+        write_table(out, "bc_draws", bc),
+        "",
+    ] if len(bc) else []  # fmt: skip
     return [
         "## How typical is each dataset: other draws of its expert by the same rule",
         "",
@@ -118,4 +173,5 @@ def draws_sections(results: Path, out: Path) -> list[str]:
         "",
         write_table(out, "draws", table),
         "",
+        *bc_lines,
     ]

@@ -7,20 +7,25 @@ samples the dataset again under other seeds, each exactly the dataset ``sample-d
 would write, and records every draw's trajectory returns and lengths in stored order, with the
 dataset's own, in ``draws.json`` beside it.  It resumes: the draws already there are kept.
 The report sets the dataset, and on the authors' experts the paper's own dataset, among them.
+
+``bc``: behavioural cloning at those sizes on every draw too, ``seeds`` runs a draw, each the
+run ``imitate run bc TASK --trajectories K --seed R`` makes on that dataset (in a scratch
+results tree), its evaluation mean recorded: how far a BC cell moves from draw to draw.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import tempfile
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 
-from imitate.registry.tasks import Task
-from imitate.sim.rollout import sample_as_pool
-from imitate.stages.demos import data_dir, dataset_file, load_dataset
+from imitate.registry.tasks import ALGO_VERSIONS, Task
+from imitate.sim.rollout import Batch, sample_as_pool
+from imitate.stages.demos import Dataset, data_dir, dataset_file, load_dataset, save_dataset
 from imitate.stages.harness import load_policy
 from imitate.store.pairs import PAIRS_FILE, load_pairs
 from imitate.store.runs import ImitateError, file_sha256, provenance, read_json, write_json
@@ -40,13 +45,31 @@ def _recipe(meta: dict[str, Any]) -> dict[str, Any]:
     return {k: meta.get(k) for k in ("expert_sha256", "sampling", "trajectories", "seed")}
 
 
+def bc_on_draw(task: Task, batch: Batch, k: int, seeds: int) -> list[float]:
+    """BC's evaluation means at size ``k``, run seeds 0..seeds-1, on one draw's dataset."""
+    from imitate.stages.imitation import run
+
+    truncated = (~batch.terminated) & (batch.lengths >= task.horizon)  # as sample-data's
+    data = Dataset(task.name, batch.obs, batch.acts, batch.rewards, batch.lengths,
+                   batch.terminated, truncated)  # fmt: skip
+    with tempfile.TemporaryDirectory(prefix="imitate-draw-") as tmp:
+        (Path(tmp) / "data" / task.name).mkdir(parents=True)
+        save_dataset(Path(tmp) / "data" / task.name / "demos.npz", data)  # as sample-data does
+        return [float(run(task, "bc", k, r, Path(tmp))["mean"]) for r in range(seeds)]
+
+
 def sample_draws(
     task: Task, results: Path, draws: int, force: bool = False,
-    log: Callable[[str], None] = lambda _: None,
+    log: Callable[[str], None] = lambda _: None, bc: Sequence[int] = (), seeds: int = 1,
 ) -> dict[str, Any]:  # fmt: skip
-    """Draw the dataset of ``results`` again ``draws`` times (seeds after its own), resumably."""
+    """Draw the dataset of ``results`` again ``draws`` times (seeds after its own), resumably.
+
+    With ``bc`` sizes, BC's ``seeds`` runs at each size on every draw as well.
+    """
     if draws <= 0:
         raise ImitateError(f"--draws must be positive, got {draws}")
+    if seeds <= 0:
+        raise ImitateError(f"--seeds must be positive, got {seeds}")
     torch.set_num_threads(1)
     out = data_dir(results, task.name)
     meta_path = out / "meta.json"
@@ -58,6 +81,9 @@ def sample_draws(
     if sampling.get("rule") != "pool":
         raise ImitateError(f"{meta_path} records no pool sampling to draw again "
                            f"({sampling or 'an imported dataset'})")  # fmt: skip
+    if any(not 0 < k <= meta["trajectories"] for k in bc):
+        raise ImitateError(f"--bc sizes must lie in 1..{meta['trajectories']} (the trajectories "
+                           f"a draw samples), got {', '.join(map(str, bc))}")  # fmt: skip
     expert = results / "experts" / task.name / "policy.pt"
     if not expert.exists():
         raise ImitateError(f"missing expert {expert}: the draws need the dataset's expert")
@@ -85,17 +111,37 @@ def sample_draws(
         "seeds": rec.get("seeds", []),
         "returns": rec.get("returns", []),
         "lengths": rec.get("lengths", []),
+        "bc": rec.get("bc") or {},
     }  # fmt: skip
+    kept = (rec["bc"].get("version"), rec["bc"].get("seeds")) if rec["bc"] else None
+    if bc and kept not in (None, (ALGO_VERSIONS["bc"], seeds)):
+        log("note: the BC runs on the draws are of another BC version or seed count; again")
+        rec["bc"] = {}
+    if bc:
+        rec["bc"] = {"version": ALGO_VERSIONS["bc"], "seeds": seeds,
+                     "cells": rec["bc"].get("cells", {})}  # fmt: skip
     policy, _ = load_policy(expert, task)
     actor = policy.actor(deterministic=False)  # as the dataset was sampled (protocol §1.2)
     n, workers, order = meta["trajectories"], sampling["workers"], sampling["order"]
-    while len(rec["seeds"]) < draws:
-        seed = meta["seed"] + 1 + len(rec["seeds"])
-        batch = sample_as_pool(task, actor, (seed, 0xDA7A), n, workers, order)  # sample-data's
-        rec["seeds"].append(seed)
-        rec["returns"].append(batch.returns.tolist())
-        rec["lengths"].append(batch.lengths.tolist())
-        write_json(path, {**rec, **provenance()})  # after every draw: an interrupt loses one
-        log(f"draw {len(rec['seeds'])}/{draws} (seed {seed}): return "
-            f"{np.mean(rec['returns'][-1]):.2f}")  # fmt: skip
+    for i in range(max(draws, len(rec["seeds"]))):
+        batch = None
+        if i == len(rec["seeds"]):
+            seed = meta["seed"] + 1 + i
+            batch = sample_as_pool(task, actor, (seed, 0xDA7A), n, workers, order)
+            rec["seeds"].append(seed)
+            rec["returns"].append(batch.returns.tolist())
+            rec["lengths"].append(batch.lengths.tolist())
+        for k in bc:
+            cells = rec["bc"]["cells"].setdefault(str(k), [])
+            if len(cells) > i:
+                continue
+            if batch is None:  # a draw kept from before: the same dataset, sampled again
+                batch = sample_as_pool(task, actor, (rec["seeds"][i], 0xDA7A), n, workers, order)
+            cells.append(bc_on_draw(task, batch, k, seeds))
+        if batch is not None:
+            write_json(path, {**rec, **provenance()})  # after every draw: an interrupt loses one
+            bcs = "; BC " + ", ".join(f"k={k} {np.mean(rec['bc']['cells'][str(k)][i]):.2f}"
+                                      for k in bc) if bc else ""  # fmt: skip
+            log(f"draw {i + 1}/{max(draws, len(rec['seeds']))} (seed {rec['seeds'][i]}): "
+                f"return {np.mean(rec['returns'][i]):.2f}{bcs}")  # fmt: skip
     return rec

@@ -117,3 +117,52 @@ def test_draws_of_pairs_only_read_the_returns_the_pairs_keep(sampled, monkeypatc
     (sampled / "data/cartpole/demos.npz").unlink()
     returns, lengths = draws.dataset_returns(sampled, task)
     assert np.array_equal(returns, data.returns) and np.array_equal(lengths, data.lengths)
+
+
+def test_bc_on_every_draw_is_the_run_imitate_run_makes_on_it_and_resumes(sampled, tmp_path):
+    import dataclasses
+
+    from imitate.report.draws import bc_draws_table
+    from imitate.stages.imitation import run
+
+    # the registry's CartPole with BC shortened: the same code path in a tenth of the time
+    task = dataclasses.replace(get_task("cartpole"), bc_steps=101, bc_eval_every=50, eval_trajs=4)
+    rec = sample_draws(task, sampled, 2, bc=[1], seeds=2)
+    assert rec["bc"]["seeds"] == 2 and [len(c) for c in rec["bc"]["cells"]["1"]] == [2, 2]
+    other = tmp_path / "other"  # the dataset of draw 2, written by sample-data at its seed
+    (other / "experts/cartpole").mkdir(parents=True)
+    (other / "experts/cartpole/policy.pt").write_bytes(
+        (sampled / "experts/cartpole/policy.pt").read_bytes()
+    )
+    sample_data(task, other, trajectories=3, seed=2)
+    assert rec["bc"]["cells"]["1"][1] == [run(task, "bc", 1, r, other)["mean"] for r in (0, 1)]
+    # another draw gets its BC cell; a new size is run on the draws made before (sampled again)
+    more = sample_draws(task, sampled, 3, bc=[1, 2], seeds=2)
+    assert more["bc"]["cells"]["1"][:2] == rec["bc"]["cells"]["1"]
+    assert [len(more["bc"]["cells"][k]) for k in ("1", "2")] == [3, 3]
+    assert sample_draws(task, sampled, 3)["bc"] == more["bc"]  # no --bc: the cells are kept
+    logs: list[str] = []
+    again = sample_draws(task, sampled, 1, log=logs.append, bc=[1], seeds=1)  # another count
+    assert any("another BC version or seed count" in m for m in logs)
+    assert again["bc"]["seeds"] == 1 and [len(c) for c in again["bc"]["cells"]["1"]] == [1] * 3
+    # the report: each draw's cell, beside the cell on the dataset itself and the paper's
+    table = bc_draws_table(sampled)
+    assert list(table["k"]) == [1] and table.iloc[0]["on the dataset (Table 3)"] == "—"
+    own = run(task, "bc", 1, 0, sampled)["mean"]
+    row = bc_draws_table(sampled).iloc[0]
+    means = [c[0] for c in again["bc"]["cells"]["1"]]
+    assert row["on the dataset (Table 3)"] == round(own, 2) and row["paper"] == 71.94
+    assert row["its share at or below"] == round(np.mean(np.array(means) <= own), 3)
+    assert row["draws' median"] == round(float(np.median(means)), 2)
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (["--bc", "0"], "--bc must be positive"),
+    (["--bc", "x"], "--bc: 'x' is not a number"),
+    (["--bc", "4"], "--bc sizes must lie in 1..3"),
+    (["--bc", "1", "--seeds", "0"], "--seeds must be positive"),
+])  # fmt: skip
+def test_draws_bc_bad_input_is_one_line(sampled, args, message):
+    result = _invoke("draws", "cartpole", *args, "--results", sampled)
+    assert result.exit_code == 1 and message in result.output
+    assert "Traceback" not in result.output and len(result.output.strip().splitlines()) == 1
