@@ -116,7 +116,7 @@ def draws_cmd(
     experts: ExpertsOpt = "ours",
     force: Annotated[bool, typer.Option(help="Drop the draws already made.", metavar="")] = False,
     bc: Annotated[
-        str | None, typer.Option(help="Also run BC at these sizes on every draw.", metavar="LIST")
+        str | None, typer.Option(help="BC at these sizes on the first N draws too.", metavar="LIST")
     ] = None,
     seeds: Annotated[
         int | None, typer.Option(help="BC runs a draw (default: the task's).", metavar="N")

@@ -64,7 +64,7 @@ def sample_draws(
 ) -> dict[str, Any]:  # fmt: skip
     """Draw the dataset of ``results`` again ``draws`` times (seeds after its own), resumably.
 
-    With ``bc`` sizes, BC's ``seeds`` runs at each size on every draw as well.
+    With ``bc`` sizes, BC's ``seeds`` runs at each size on each of the first ``draws`` draws.
     """
     if draws <= 0:
         raise ImitateError(f"--draws must be positive, got {draws}")
@@ -131,7 +131,7 @@ def sample_draws(
             rec["seeds"].append(seed)
             rec["returns"].append(batch.returns.tolist())
             rec["lengths"].append(batch.lengths.tolist())
-        for k in bc:
+        for k in bc if i < draws else ():  # BC on the first ``draws`` draws
             cells = rec["bc"]["cells"].setdefault(str(k), [])
             if len(cells) > i:
                 continue
@@ -141,7 +141,7 @@ def sample_draws(
         if batch is not None:
             write_json(path, {**rec, **provenance()})  # after every draw: an interrupt loses one
             bcs = "; BC " + ", ".join(f"k={k} {np.mean(rec['bc']['cells'][str(k)][i]):.2f}"
-                                      for k in bc) if bc else ""  # fmt: skip
+                                      for k in bc) if bc and i < draws else ""  # fmt: skip
             log(f"draw {i + 1}/{max(draws, len(rec['seeds']))} (seed {rec['seeds'][i]}): "
                 f"return {np.mean(rec['returns'][i]):.2f}{bcs}")  # fmt: skip
     return rec

@@ -144,7 +144,8 @@ def test_bc_on_every_draw_is_the_run_imitate_run_makes_on_it_and_resumes(sampled
     logs: list[str] = []
     again = sample_draws(task, sampled, 1, log=logs.append, bc=[1], seeds=1)  # another count
     assert any("another BC version or seed count" in m for m in logs)
-    assert again["bc"]["seeds"] == 1 and [len(c) for c in again["bc"]["cells"]["1"]] == [1] * 3
+    assert again["bc"]["seeds"] == 1 and [len(c) for c in again["bc"]["cells"]["1"]] == [1]
+    assert len(again["seeds"]) == 3  # BC on the first draw only; the three draws are kept
     # the report: each draw's cell, beside the cell on the dataset itself and the paper's
     table = bc_draws_table(sampled)
     assert list(table["k"]) == [1] and table.iloc[0]["on the dataset (Table 3)"] == "—"
