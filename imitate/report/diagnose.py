@@ -22,10 +22,9 @@ import pandas as pd
 from imitate.registry.algorithms import display
 from imitate.registry.tasks import ALGO_VERSIONS, Task, get_task
 from imitate.report.tables import expert_gain
-from imitate.stages.demos import dataset_file, load_dataset
+from imitate.stages.draws import dataset_returns
 from imitate.stages.imitation import run_dir
 from imitate.store.lineage import describe
-from imitate.store.pairs import PAIRS_FILE, load_pairs
 from imitate.store.runs import ImitateError, dataset_digest, recorded_staleness
 
 DISC_FROM = 25
@@ -34,12 +33,10 @@ DISC_FROM = 25
 
 def _first_k(results: Path, task: Task, k: int) -> str:
     """The first k dataset trajectories' true returns and lengths, as a line."""
-    path = dataset_file(results, task.name)
     try:
-        data = load_pairs(path, task) if path.name == PAIRS_FILE else load_dataset(path, task)
+        rets, lens = (a[:k] for a in dataset_returns(results, task))
     except ImitateError as e:
         return f"- dataset: {e}"
-    rets, lens = data.returns[:k], data.lengths[:k]
     full = int((lens == lens.max()).sum())
     return (f"- dataset: the first {len(rets)} trajectories return "
             f"{', '.join(f'{r:.1f}' for r in rets)} (mean {rets.mean():.2f}); "

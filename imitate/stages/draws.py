@@ -8,8 +8,8 @@ would write, and records every draw's trajectory returns and lengths in stored o
 dataset's own, in ``draws.json`` beside it.  It resumes: the draws already there are kept.
 The report sets the dataset, and on the authors' experts the paper's own dataset, among them.
 
-``bc``: behavioural cloning at those sizes on every draw too, ``seeds`` runs a draw, each the
-run ``imitate run bc TASK --trajectories K --seed R`` makes on that dataset (in a scratch
+``bc``: behavioural cloning at those sizes on the first draws too, ``seeds`` runs a draw, each
+the run ``imitate run bc TASK --trajectories K --seed R`` makes on that dataset (in a scratch
 results tree), its evaluation mean recorded: how far a BC cell moves from draw to draw.
 """
 
