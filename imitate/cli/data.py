@@ -144,7 +144,7 @@ def draws_cmd(
     for row in first_k_shares(t, rec):
         typer.echo(f"  first {row['k']:>4}: draws {row['median']:.2f} (95% of draws "
                    f"{row['low']:.2f} to {row['high']:.2f}); the dataset's {row['dataset']:.2f}, "
-                   f"at or above {100 * row['share']:.0f}% of draws")  # fmt: skip
+                   f"at or above {100 * row['share']:.1f}% of draws")  # fmt: skip
 
 
 @clean_errors

@@ -56,7 +56,7 @@ def _among_draws(results: Path, task: Task, k: int, subject: str = "that mean") 
         row = next(r for r in first_k_shares(task, rec) if r["k"] == k)
     except (OSError, ValueError, KeyError, TypeError, StopIteration):
         return ""
-    return (f"; {subject} is at or above {100 * row['share']:.0f}% of {len(rec['returns'])} "
+    return (f"; {subject} is at or above {100 * row['share']:.1f}% of {len(rec['returns'])} "
             f"draws of its expert (`imitate draws`: median {row['median']:.2f}, 95% within "
             f"{row['low']:.2f} to {row['high']:.2f})")  # fmt: skip
 

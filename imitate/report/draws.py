@@ -35,6 +35,11 @@ def share_at_or_below(values: Any, x: float) -> float:
     return float(np.mean(v <= x))
 
 
+def pct(share: float) -> str:
+    """A share of draws as a percentage, to a tenth (200 draws: steps of 0.5%)."""
+    return f"{100 * share:.1f}%"
+
+
 def first_k_shares(
     task: Task, rec: dict[str, Any], paper: np.ndarray | None = None,
     paper_mean: float | None = None,
@@ -93,10 +98,10 @@ def draws_table(results: Path) -> pd.DataFrame:
                     "draws' median": round(r["median"], 2),
                     "95% of draws": f"{r['low']:.2f} to {r['high']:.2f}",
                     "dataset": round(r["dataset"], 2),
-                    "dataset: share of draws at or below": round(r["share"], 3),
+                    "dataset: share of draws at or below": pct(r["share"]),
                     "paper's dataset": round(r["paper"], 2) if "paper" in r else "—",
                     "paper's: share at or below":
-                        round(r["paper_share"], 3) if "paper" in r else "—",
+                        pct(r["paper_share"]) if "paper" in r else "—",
                 })  # fmt: skip
     return pd.DataFrame(rows)
 
@@ -135,12 +140,12 @@ def bc_draws_table(results: Path) -> pd.DataFrame:
                 own = runs[(runs.task == name) & (runs.trajectories == int(k))].mean_return
                 row["on the dataset (Table 3)"] = round(float(own.mean()), 2) if len(own) else "—"
                 row["its share at or below"] = (
-                    round(share_at_or_below(means, float(own.mean())), 3) if len(own) else "—"
+                    pct(share_at_or_below(means, float(own.mean()))) if len(own) else "—"
                 )
                 p = paper[(paper.task == name) & (paper.trajectories == int(k))]
                 row["paper"] = round(float(p["mean"].iloc[0]), 2) if len(p) else "—"
                 row["paper's share at or below"] = (
-                    round(share_at_or_below(means, float(p["mean"].iloc[0])), 3) if len(p) else "—"
+                    pct(share_at_or_below(means, float(p["mean"].iloc[0]))) if len(p) else "—"
                 )
                 rows.append(row)
     return pd.DataFrame(rows)

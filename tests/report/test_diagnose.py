@@ -265,9 +265,9 @@ def test_diagnose_sets_the_first_k_among_the_datasets_draws(tmp_path):
         rec = {"returns": draws, "dataset": dataset}
         (d / "draws.json").write_text(json.dumps(rec))
     lines = diagnose(results, HOPPER, "gail", 4).splitlines()
-    assert lines[4].endswith("600; that mean is at or above 50% of 4 draws of its expert "
+    assert lines[4].endswith("600; that mean is at or above 50.0% of 4 draws of its expert "
                              "(`imitate draws`: median 2750.00, 95% within 2037.50 to "
                              "3462.50)")  # fmt: skip
-    assert "verdict: algorithm; its dataset's first-k mean is at or above 50% of 4" in lines[3]
+    assert "verdict: algorithm; its dataset's first-k mean is at or above 50.0% of 4" in lines[3]
     (results / "data/hopper/meta.json").write_text(json.dumps({"demos_sha256": "new"}))
     assert "draws" not in diagnose(results, HOPPER, "gail", 4).splitlines()[4]  # earlier data

@@ -58,6 +58,6 @@ def test_the_authors_rows_carry_the_paper_dataset(tmp_path):
     assert list(table["experts"]) == ["authors' experts"] * 5
     first = table.iloc[0]
     assert first["paper's dataset"] == -88.0  # the paper's first MountainCar trajectory
-    assert first["paper's: share at or below"] == 1.0
+    assert first["paper's: share at or below"] == "100.0%"
     assert table.iloc[-1]["paper's dataset"] == -98.75  # its whole 16
-    assert first["dataset: share of draws at or below"] == 0.0
+    assert first["dataset: share of draws at or below"] == "0.0%"

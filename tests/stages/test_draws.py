@@ -153,7 +153,7 @@ def test_bc_on_every_draw_is_the_run_imitate_run_makes_on_it_and_resumes(sampled
     row = bc_draws_table(sampled).iloc[0]
     means = [c[0] for c in again["bc"]["cells"]["1"]]
     assert row["on the dataset (Table 3)"] == round(own, 2) and row["paper"] == 71.94
-    assert row["its share at or below"] == round(np.mean(np.array(means) <= own), 3)
+    assert row["its share at or below"] == f"{100 * np.mean(np.array(means) <= own):.1f}%"
     assert row["draws' median"] == round(float(np.median(means)), 2)
 
 
