@@ -21,6 +21,7 @@ import pandas as pd
 
 from imitate.registry.algorithms import display
 from imitate.registry.tasks import ALGO_VERSIONS, Task, get_task
+from imitate.report.draws import bc_draws_lines
 from imitate.report.tables import expert_gain
 from imitate.stages.draws import dataset_returns
 from imitate.stages.imitation import run_dir
@@ -306,6 +307,8 @@ def diagnose(results: Path, task: Task, algo: str, k: int, lam: float = 0.0,
     )
     if means:
         lines[3:3] = _on_other_experts(results, task.name, algo, k, lam, float(np.mean(means)))
+    if algo == "bc":
+        lines += bc_draws_lines(results, task.name, k)
     return "\n".join(lines)
 
 

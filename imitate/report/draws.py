@@ -151,6 +151,23 @@ def bc_draws_table(results: Path) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def bc_draws_lines(results: Path, task: str, k: int) -> list[str]:
+    """A BC cell's diagnosis lines from ``bc_draws_table``: its spread from draw to draw."""
+    table = bc_draws_table(results)
+    if not len(table):
+        return []
+    lines = []
+    for r in table[(table.task == task) & (table.k == k)].to_dict("records"):
+        median, paper_share = r["draws' median"], r["paper's share at or below"]
+        lines.append(f"- BC from draw to draw on {r['experts']} (`imitate draws --bc`): "
+                     f"{r['draws']} draws of {r['BC runs a draw']} runs, median cell "
+                     f"{median:.2f}, 95% of draws within {r['95% of draws']}; the cell on the "
+                     f"dataset itself ({r['on the dataset (Table 3)']}) at or above "
+                     f"{r['its share at or below']} of them, the paper's ({r['paper']}) at or "
+                     f"above {paper_share}")  # fmt: skip
+    return lines
+
+
 def draws_sections(results: Path, out: Path) -> list[str]:
     """The report's section on dataset draws (none without a ``draws.json``)."""
     table = draws_table(results)

@@ -61,3 +61,21 @@ def test_the_authors_rows_carry_the_paper_dataset(tmp_path):
     assert first["paper's: share at or below"] == "100.0%"
     assert table.iloc[-1]["paper's dataset"] == -98.75  # its whole 16
     assert first["dataset: share of draws at or below"] == "0.0%"
+
+
+def test_a_bc_cells_spread_from_draw_to_draw_as_a_diagnosis_line(tmp_path):
+    from imitate.report.draws import bc_draws_lines
+
+    d = tmp_path / "authors/data/cartpole"
+    d.mkdir(parents=True)
+    # three draws of two BC runs: cells 50, 100 and 150; the paper's CartPole k=1 is 71.94
+    cells = {"1": [[40.0, 60.0], [100.0, 100.0], [150.0, 150.0]]}
+    rec = {"returns": [[200.0] * 16] * 3, "dataset": {"returns": [200.0] * 16},
+           "bc": {"version": 1, "seeds": 2, "cells": cells}}  # fmt: skip
+    (d / "draws.json").write_text(json.dumps(rec))
+    assert bc_draws_lines(tmp_path, "cartpole", 1) == [
+        "- BC from draw to draw on authors' experts (`imitate draws --bc`): 3 draws of 2 runs, "
+        "median cell 100.00, 95% of draws within 52.50 to 147.50; the cell on the dataset "
+        "itself (—) at or above — of them, the paper's (71.94) at or above 33.3%"
+    ]
+    assert bc_draws_lines(tmp_path, "cartpole", 4) == []  # no BC on the draws at k=4
