@@ -191,7 +191,8 @@ def draws_sections(results: Path, out: Path) -> list[str]:
         "first k trajectories (what a cell of size k sees; the last row, all stored), the "
         "draws' mean returns against the dataset's and, on the authors' experts, the paper's "
         "own dataset's (its trajectories from the authors' raw results; Table 1's mean of the "
-        "whole dataset elsewhere). A share near 0 or 1 marks an unusual draw:",
+        "whole dataset elsewhere). A share near 0 or 1 marks an unusual draw (ties count as at "
+        "or below: where every draw scores CartPole's 200, each share is 100%):",
         "",
         write_table(out, "draws", table),
         "",
