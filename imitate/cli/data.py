@@ -134,7 +134,7 @@ def draws_cmd(
     positive("--draws", draws)
     positive("--seeds", seeds)
     sizes = parse_sizes(bc, "--bc") if bc is not None else []
-    from imitate.report.draws import first_k_shares
+    from imitate.report.dataset_draws import first_k_shares
     from imitate.stages.draws import sample_draws
 
     rec = sample_draws(t, results, draws, force, typer.echo, sizes, seeds or t.seeds)

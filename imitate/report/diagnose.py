@@ -21,7 +21,7 @@ import pandas as pd
 
 from imitate.registry.algorithms import display
 from imitate.registry.tasks import ALGO_VERSIONS, Task, get_task
-from imitate.report.draws import bc_draws_lines
+from imitate.report.dataset_draws import bc_draws_lines
 from imitate.report.tables import expert_gain
 from imitate.stages.draws import dataset_returns
 from imitate.stages.imitation import run_dir
@@ -47,7 +47,7 @@ def _first_k(results: Path, task: Task, k: int) -> str:
 
 def _among_draws(results: Path, task: Task, k: int, subject: str = "that mean") -> str:
     """Where the dataset's first-k mean lies among ``imitate draws``' draws, or nothing."""
-    from imitate.report.draws import first_k_shares
+    from imitate.report.dataset_draws import first_k_shares
 
     d = results / "data" / task.name
     try:

@@ -28,7 +28,7 @@ from imitate.report.accounting import cost_by_cpu, cost_table, in_flight_table, 
 from imitate.report.bands import outside_band_table
 from imitate.report.components import components_sections
 from imitate.report.curves import budget_curves, budget_table
-from imitate.report.draws import draws_sections
+from imitate.report.dataset_draws import draws_sections
 from imitate.report.figures import budget_figure_files, figures, save_figure
 from imitate.report.reference import authors_sections
 from imitate.report.study import ORDERING_ROOT, entropy_test, ordering_study

@@ -8,7 +8,7 @@ from typer.testing import CliRunner
 
 from imitate.cli.app import app
 from imitate.registry.tasks import get_task
-from imitate.report.draws import draws_table
+from imitate.report.dataset_draws import draws_table
 from imitate.stages.demos import load_dataset, sample_data
 from imitate.stages.draws import sample_draws
 
@@ -122,7 +122,7 @@ def test_draws_of_pairs_only_read_the_returns_the_pairs_keep(sampled, monkeypatc
 def test_bc_on_every_draw_is_the_run_imitate_run_makes_on_it_and_resumes(sampled, tmp_path):
     import dataclasses
 
-    from imitate.report.draws import bc_draws_table
+    from imitate.report.dataset_draws import bc_draws_table
     from imitate.stages.imitation import run
 
     # the registry's CartPole with BC shortened: the same code path in a tenth of the time

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from imitate.registry.tasks import get_task
-from imitate.report.draws import draws_table, first_k_shares, share_at_or_below
+from imitate.report.dataset_draws import draws_table, first_k_shares, share_at_or_below
 from imitate.report.reference import paper_datasets
 
 
@@ -64,7 +64,7 @@ def test_the_authors_rows_carry_the_paper_dataset(tmp_path):
 
 
 def test_a_bc_cells_spread_from_draw_to_draw_as_a_diagnosis_line(tmp_path):
-    from imitate.report.draws import bc_draws_lines
+    from imitate.report.dataset_draws import bc_draws_lines
 
     d = tmp_path / "authors/data/cartpole"
     d.mkdir(parents=True)
