@@ -151,9 +151,11 @@ def bc_draws_table(results: Path) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def bc_draws_lines(results: Path, task: str, k: int) -> list[str]:
-    """A BC cell's diagnosis lines from ``bc_draws_table``: its spread from draw to draw."""
-    table = bc_draws_table(results)
+def bc_draws_lines(
+    results: Path, task: str, k: int, table: pd.DataFrame | None = None
+) -> list[str]:
+    """A BC cell's diagnosis lines from ``bc_draws_table`` (``table``, built when not given)."""
+    table = bc_draws_table(results) if table is None else table
     if not len(table):
         return []
     lines = []

@@ -254,8 +254,8 @@ def _cell(results: Path, task: str, algo: str, k: int, lam: float, means: list[f
 
 
 def diagnose(results: Path, task: Task, algo: str, k: int, lam: float = 0.0,
-             t1: pd.DataFrame | None = None) -> str:  # fmt: skip
-    """The diagnosis of the cell (task, algo, k, lam) as Markdown lines (``t1``: Table 1)."""
+             t1: pd.DataFrame | None = None, bc: pd.DataFrame | None = None) -> str:  # fmt: skip
+    """The cell (task, algo, k, lam)'s diagnosis in Markdown; ``t1``, ``bc``: prebuilt tables."""
     cell = run_dir(results, task.name, algo, k, 0, lam).parent
     runs = sorted(cell.glob("seed-*"), key=lambda d: int(d.name.removeprefix("seed-")))
     if not runs:
@@ -308,7 +308,7 @@ def diagnose(results: Path, task: Task, algo: str, k: int, lam: float = 0.0,
     if means:
         lines[3:3] = _on_other_experts(results, task.name, algo, k, lam, float(np.mean(means)))
     if algo == "bc":
-        lines += bc_draws_lines(results, task.name, k)
+        lines += bc_draws_lines(results, task.name, k, bc)
     return "\n".join(lines)
 
 
@@ -321,19 +321,15 @@ def diagnose_all(results: Path) -> tuple[str, int]:
     from imitate.registry.paper import with_scaled
     from imitate.registry.tasks import get_task
     from imitate.report.bands import outside_band, outside_band_table
-    from imitate.report.tables import (
-        collect,
-        markdown_table,
-        table1,
-        table3,
-    )
+    from imitate.report.dataset_draws import bc_draws_table
+    from imitate.report.tables import collect, markdown_table, table1, table3
     from imitate.store.runs import git_revision
 
     got = collect(results)
     runs = got.runs[got.runs.stale == ""].reset_index(drop=True)
     t1 = table1(results)
     t3 = with_scaled(table3(runs), t1)
-    cells = outside_band(t3)
+    cells, bc = outside_band(t3), bc_draws_table(results)
     lines = [
         "# Every Table 3 cell outside the paper's band, diagnosed",
         "",
@@ -345,6 +341,6 @@ def diagnose_all(results: Path) -> tuple[str, int]:
     ]
     for c in cells.itertuples():
         text = diagnose(results, get_task(c.task), c.algo, int(c.trajectories),
-                        float(c.causal_entropy), t1)  # fmt: skip
+                        float(c.causal_entropy), t1, bc)  # fmt: skip
         lines += ["", "#" + text]  # one level down: a section of this document
     return "\n".join(lines) + "\n", len(cells)

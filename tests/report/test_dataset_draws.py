@@ -64,7 +64,7 @@ def test_the_authors_rows_carry_the_paper_dataset(tmp_path):
 
 
 def test_a_bc_cells_spread_from_draw_to_draw_as_a_diagnosis_line(tmp_path):
-    from imitate.report.dataset_draws import bc_draws_lines
+    from imitate.report.dataset_draws import bc_draws_lines, bc_draws_table
 
     d = tmp_path / "authors/data/cartpole"
     d.mkdir(parents=True)
@@ -79,3 +79,7 @@ def test_a_bc_cells_spread_from_draw_to_draw_as_a_diagnosis_line(tmp_path):
         "itself (—) at or above — of them, the paper's (71.94) at or above 33.3%"
     ]
     assert bc_draws_lines(tmp_path, "cartpole", 4) == []  # no BC on the draws at k=4
+    # a table built once (diagnose --all, many cells) gives the same lines as one built per call
+    table = bc_draws_table(tmp_path)
+    assert bc_draws_lines(tmp_path, "cartpole", 1, table) == bc_draws_lines(tmp_path, "cartpole", 1)
+    assert bc_draws_lines(tmp_path, "cartpole", 1, table.iloc[:0]) == []
