@@ -65,6 +65,12 @@ class BatchStep:
         self.sims = mujoco.batch.Batch(env.model, nsim=len(envs), nthread=1)
         self.qpos, self.qvel = self.sims.bind("qpos"), self.sims.bind("qvel")
         self.ctrl = self.sims.bind("ctrl")
+        # Batch.step's C call without its Python wrapper, whose argument checks (ids sorted,
+        # unique, in range, narrowed to int32) cost about 70 us a call on a lockstep of two
+        # envs, a quarter of its physics: the lockstep's ids are all that already.  A failed
+        # simulation still raises as Batch.step raises it.
+        self._step = getattr(getattr(self.sims, "_b", None), "step", None)
+        self._none = int(mujoco.mjtStage.mjSTAGE_NONE.value)
         for i in range(len(envs)):
             self.load(i)
         self.physics = physics(self)
@@ -79,7 +85,10 @@ class BatchStep:
         sel = slice(None) if ids is None else ids
         x0 = self.qpos[sel, 0].copy()  # a view of the state when sel is a slice
         self.ctrl[sel] = acts
-        self.sims.step(ids, nstep=self.frame_skip)
+        if self._step is None:
+            self.sims.step(ids, nstep=self.frame_skip)
+        elif failed := self._step(ids, self.frame_skip, self._none):
+            self.sims._check(ids, failed)
         return x0
 
     def __call__(

@@ -153,3 +153,26 @@ def test_a_wrong_action_shape_is_refused_as_env_step_refuses_it():
     cur = np.zeros((2, 17), np.float32)
     with pytest.raises(ValueError, match="Action dimension mismatch"):
         batch_step(envs)(np.arange(2), np.zeros((2, 4)), cur)
+
+
+def test_the_direct_c_call_and_batch_steps_wrapper_step_alike():
+    # the engine calls mujoco.batch's C step itself; without it (another MuJoCo build) it
+    # falls back to Batch.step: the same states, rewards and observations either way
+    task = get_task("hopper")
+    sides = []
+    for direct in (True, False):
+        envs = [make_raw_env(task) for _ in range(3)]
+        for i, e in enumerate(envs):
+            e.reset(seed=i)
+        step = batch_step(envs)
+        assert step._step is not None  # the verified MuJoCo has it
+        if not direct:
+            step._step = None
+        cur = np.zeros((3, task.obs_dim), np.float32)
+        rng, out = np.random.default_rng(3), []
+        for t in range(60):
+            idx = np.array([0, 1, 2] if t % 3 else [0, 2])  # all envs, then a subset
+            rewards, terms = step(idx, rng.uniform(-1, 1, (len(idx), 3)), cur)
+            out.append(rewards.tobytes() + terms.tobytes() + cur.tobytes())
+        sides.append((out, step.sims.state.tobytes()))
+    assert sides[0] == sides[1]
