@@ -100,11 +100,41 @@ def _intervals(score_dict: dict[str, Any], func: Any, seed: int) -> tuple[dict, 
         np.random.set_state(saved)
 
 
+def iqm(scores: np.ndarray) -> np.float64:
+    """The IQM as rliable's ``aggregate_iqm``, bit for bit: a 25% ``trim_mean`` of every score.
+
+    The same ``np.partition`` and ``np.mean`` on the same raveled array, without the per-call
+    wrappers of ``scipy.stats`` (argument checks, NaN policy, signature inspection), which took
+    most of a report's time in its 2,000-resample bootstraps (tests/report/test_aggregate.py
+    checks it equals rliable's exactly).
+    """
+    a = np.ravel(scores)
+    cut = int(0.25 * len(a))
+    return np.mean(np.partition(a, (cut, len(a) - cut - 1))[cut : len(a) - cut], axis=0)
+
+
+def probability_of_improvement(x: np.ndarray, y: np.ndarray) -> np.float64:
+    """P(X > Y) averaged over tasks as rliable computes it, bit for bit, without scipy.
+
+    Per task it is the Mann-Whitney U of ``x`` over its nx * ny pairs, U counting every pair
+    with x > y once and every tie half (rliable computes U from mid-ranks, equal in float64
+    since both are sums of halves); a task whose two columns are equal counts 0.5, as in
+    rliable.  Only the statistic is computed, not scipy's p-value nobody reads.
+    """
+    nx, ny = x.shape[0], y.shape[0]
+    a, b = x[:, None, :], y[None, :, :]
+    u = np.count_nonzero(a > b, axis=(0, 1)) + 0.5 * np.count_nonzero(a == b, axis=(0, 1))
+    p = u / (nx * ny)
+    if nx == ny:
+        p[(x == y).all(axis=0)] = 0.5
+    return np.mean(p)
+
+
 def _aggregate(x: np.ndarray) -> np.ndarray:
     from rliable import metrics
 
     return np.array([metrics.aggregate_mean(x), metrics.aggregate_median(x),
-                     metrics.aggregate_iqm(x), metrics.aggregate_optimality_gap(x)])  # fmt: skip
+                     iqm(x), metrics.aggregate_optimality_gap(x)])  # fmt: skip
 
 
 def aggregate_table(sc: pd.DataFrame, seed: int = 0) -> pd.DataFrame:
@@ -138,8 +168,6 @@ def _ordered(df: pd.DataFrame, last: str) -> pd.DataFrame:
 
 def improvement_table(sc: pd.DataFrame, seed: int = 0) -> pd.DataFrame:
     """P(GAIL > X) with its 95% CI, per block, level and other algorithm, on shared tasks."""
-    from rliable import metrics
-
     rows = []
     for (block, lev), g in sc.groupby(["block", "level"], sort=False):
         for other in (a for a in sorted(g.algo.unique()) if a != "gail"):
@@ -153,12 +181,12 @@ def improvement_table(sc: pd.DataFrame, seed: int = 0) -> pd.DataFrame:
                    "tasks": len(tasks), "runs_per_task": n}  # fmt: skip
             if n >= 2:
                 pair = {"p": (x[:n], y[:n])}
-                point, ci = _intervals(pair, metrics.probability_of_improvement, seed)
+                point, ci = _intervals(pair, probability_of_improvement, seed)
                 lo, hi = np.ravel(ci["p"])[:2]
                 row["P(improvement)"] = float(np.ravel(point["p"])[0])
                 row["CI"] = f"[{lo:.3f}, {hi:.3f}]"
             elif n == 1:
-                row["P(improvement)"] = float(metrics.probability_of_improvement(x[:1], y[:1]))
+                row["P(improvement)"] = float(probability_of_improvement(x[:1], y[:1]))
                 row["CI"] = "one run per task: no interval"
             rows.append(row)
     return _ordered(pd.DataFrame(rows), "pair")

@@ -97,6 +97,27 @@ def test_performance_profile_equals_rlibles_point_estimates_exactly():
     assert by_hand.tolist() == [4 / 5, 2 / 5, 0.0]
 
 
+def test_iqm_and_improvement_equal_rliables_bit_for_bit():
+    metrics = pytest.importorskip("rliable.metrics")
+    rng = np.random.default_rng(5)
+    for trial in range(400):
+        n, m, ny = rng.integers(1, 9), rng.integers(1, 6), rng.integers(1, 9)
+        x, y = rng.normal(size=(n, m)), rng.normal(size=(ny if trial % 2 else n, m))
+        if trial % 3 == 0:  # ties within and across the two samples
+            x, y = np.round(x, 1), np.round(y, 1)
+        if trial % 5 == 0 and len(y) == n:
+            y[:, 0] = x[:, 0]  # an equal column counts 0.5
+        boot = x[rng.integers(0, n, size=n)]  # a bootstrap resample's fancy-indexed copy
+        for a in (x, boot, np.asfortranarray(x)):
+            assert aggregate.iqm(a).tobytes() == metrics.aggregate_iqm(a).tobytes()
+        want = np.float64(metrics.probability_of_improvement(x, y))
+        assert aggregate.probability_of_improvement(x, y).tobytes() == want.tobytes()
+    # by hand: pairs (1 > 0) (1 = 1) (2 > 0) (2 > 1), (0.5 + 3) / 4 on task 0; task 1 equal
+    x, y = np.array([[1.0, 3.0], [2.0, 4.0]]), np.array([[0.0, 3.0], [1.0, 4.0]])
+    assert aggregate.probability_of_improvement(x, y) == (3.5 / 4 + 0.5) / 2
+    assert aggregate.iqm(np.arange(8.0)) == np.mean([2.0, 3.0, 4.0, 5.0])
+
+
 def test_bootstrap_resamples_default_and_environment(monkeypatch):
     monkeypatch.delenv(aggregate.REPS_ENV, raising=False)
     assert aggregate.reps() == aggregate.REPS == 2000
