@@ -24,6 +24,8 @@ from imitate.cli.options import (
     BackendOpt,
     BatchOpt,
     ExpertsOpt,
+    ReadableCommand,
+    ReadableGroup,
     RestartOpt,
     ResultsOpt,
     SeedOpt,
@@ -48,6 +50,7 @@ PolicyOpt = Annotated[
 ]
 
 app = typer.Typer(
+    cls=ReadableGroup,
     add_completion=False,
     no_args_is_help=True,
     context_settings={"help_option_names": ["-h", "--help"]},
@@ -75,7 +78,7 @@ def main(
     """Regenerate the experiments of GAIL (Ho & Ermon 2016): experts, data, BC/FEM/GTAL/GAIL."""
 
 
-@app.command("tasks")
+@app.command("tasks", cls=ReadableCommand)
 def tasks_cmd() -> None:
     """Print the task registry: the paper's per-task settings and our deviations.
 
@@ -109,7 +112,7 @@ def tasks_cmd() -> None:
             console.print(f"  {t.name}: {note}")
 
 
-@app.command("train-expert")
+@app.command("train-expert", cls=ReadableCommand)
 @clean_errors
 def train_expert_cmd(
     task: TaskArg,
@@ -148,7 +151,7 @@ def train_expert_cmd(
     )
 
 
-@app.command("evaluate")
+@app.command("evaluate", cls=ReadableCommand)
 @clean_errors
 def evaluate_cmd(
     task: TaskArg,
@@ -262,17 +265,17 @@ def sample_data_cmd(
 
 
 # Registered here in the order of the README's Commands block
-app.command("import-expert")(import_expert_cmd)
-app.command("components")(components_cmd)
-app.command("sample-data")(sample_data_cmd)
-app.command("draws")(draws_cmd)
-app.command("export-data")(export_data_cmd)
-app.command("import-data")(import_data_cmd)
-app.command("run")(run_cmd)
-app.command("run-all")(run_all_cmd)
-app.command("in-flight")(in_flight_cmd)
-app.command("report")(report_cmd)
-app.command("diagnose")(diagnose_cmd)
+app.command("import-expert", cls=ReadableCommand)(import_expert_cmd)
+app.command("components", cls=ReadableCommand)(components_cmd)
+app.command("sample-data", cls=ReadableCommand)(sample_data_cmd)
+app.command("draws", cls=ReadableCommand)(draws_cmd)
+app.command("export-data", cls=ReadableCommand)(export_data_cmd)
+app.command("import-data", cls=ReadableCommand)(import_data_cmd)
+app.command("run", cls=ReadableCommand)(run_cmd)
+app.command("run-all", cls=ReadableCommand)(run_all_cmd)
+app.command("in-flight", cls=ReadableCommand)(in_flight_cmd)
+app.command("report", cls=ReadableCommand)(report_cmd)
+app.command("diagnose", cls=ReadableCommand)(diagnose_cmd)
 
 
 def main_entry() -> None:

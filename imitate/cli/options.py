@@ -18,6 +18,39 @@ from imitate.store.runs import ImitateError
 F = TypeVar("F", bound=Callable[..., Any])
 
 
+def _no_type(ctx: Any) -> None:
+    return None
+
+
+def _readable(params: list[Any]) -> list[Any]:
+    """Drop the Python type typer prints beside an argument's name and ``--help``.
+
+    An argument's help row then reads ``TASK`` instead of ``TASK <str>``, and ``--help``'s
+    ``-h`` instead of ``-h <bool>``: the names and help say what a value is.  Options name
+    their values through ``metavar``.
+    """
+    for p in params:
+        if p.param_type_name == "argument" or p.name == "help":
+            p.display_type_rich = _no_type  # the help panels' type column (typer >= 0.16)
+    return params
+
+
+class ReadableCommand(typer.core.TyperCommand):
+    """A typer command whose help shows no Python types (see ``_readable``)."""
+
+    def get_params(self, ctx: Any) -> list[Any]:
+        """The command's parameters, with the help option last, as click's."""
+        return _readable(super().get_params(ctx))
+
+
+class ReadableGroup(typer.core.TyperGroup):
+    """The ``imitate`` group, its help without Python types (see ``_readable``)."""
+
+    def get_params(self, ctx: Any) -> list[Any]:
+        """The group's parameters, with the help option last, as click's."""
+        return _readable(super().get_params(ctx))
+
+
 ResultsOpt = Annotated[Path, typer.Option("--results", help="Results directory.", metavar="DIR")]
 
 

@@ -192,5 +192,6 @@ def test_every_command_has_an_example_and_readable_metavars():
     for name, command in group.commands.items():
         assert "Example:" in (command.help or ""), f"`imitate {name} --help` shows no example"
         text = runner.invoke(app, [name, "--help"]).output
-        assert "<bool>  " not in text.split("--help")[0], f"`imitate {name}`: a flag shows <bool>"
-        assert "<list[str]>" not in text and "<path>" not in text, name
+        for python_type in ("<bool>", "<str>", "<int>", "<list[str]>", "<path>"):
+            assert python_type not in text, f"`imitate {name} --help` shows {python_type}"
+    assert "<bool>" not in runner.invoke(app, ["--help"]).output
