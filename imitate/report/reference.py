@@ -213,6 +213,38 @@ def authors_experts_table(
     return pd.DataFrame(rows)
 
 
+def favoured_source(table: pd.DataFrame, source: str = "authors' experts") -> str:
+    """Which experts' data FEM and GTAL at k=11 and 18 run on, by the decision rule's count.
+
+    ``table`` is ``authors_experts_table``'s.  The rule: the authors' experts if their data
+    bring more of the 16 locomotion GAIL cells into the paper's band than ours do, ours
+    otherwise (a tie keeps ours).  It is decided once the cells still to run cannot change
+    the winner; until then the leader on the cells run on both is named, as provisional (a
+    count over unequal sets of cells would favour the source with more runs).
+    """
+    g = table[(table.algo == "gail") & table.task.isin(LOCOMOTION)]
+    theirs, ours = g[f"in band ({source})"] == "yes", g["in band (ours)"] == "yes"
+    t_open, o_open = g[f"in band ({source})"] == "—", g["in band (ours)"] == "—"
+    both = ~t_open & ~o_open
+    t_in, o_in, t_both, o_both = (int(x.sum()) for x in
+                                  (theirs, ours, theirs & both, ours & both))  # fmt: skip
+    text = (
+        f"Of the {len(g)} locomotion GAIL cells, the data of the {source} bring {t_in} of the "
+        f"{int((~t_open).sum())} run into the paper's band, ours {o_in} of "
+        f"{int((~o_open).sum())}; on the {int(both.sum())} cells run on both, {t_both} "
+        f"against {o_both}."
+    )
+    if t_in > o_in + int(o_open.sum()):
+        verdict = f"the {source}, decided"
+    elif t_in + int(t_open.sum()) <= o_in:
+        verdict = "ours, decided"
+    else:
+        leader = f"the {source}" if t_both > o_both else "ours"
+        verdict = (f"provisionally {leader}, until the {int((t_open | o_open).sum())} cells "
+                   "still to run on one source have run")  # fmt: skip
+    return f"{text} FEM and GTAL at k=11 and 18 run on the source with more: {verdict}."
+
+
 def authors_sections(results: Path, t3_ours: pd.DataFrame, ours_runs: pd.DataFrame,
                      out: Path) -> list[str]:  # fmt: skip
     """The report's Markdown on the authors' experts and raw results (files beside it)."""
@@ -245,6 +277,8 @@ def authors_sections(results: Path, t3_ours: pd.DataFrame, ours_runs: pd.DataFra
             table = authors_experts_table(t3, t3_ours, source, every_gail=tree == "authors")
             md = write_table(out, name, table)
             lines += [f"## {heading}", "", text, "", md, ""]
+            if tree == "authors":
+                lines += [favoured_source(table, source), ""]
     ref = authors_runs()
     paper = paper_cells()
     check = reference_check(ref, paper)

@@ -99,3 +99,35 @@ def test_table3_on_the_authors_experts_lists_every_locomotion_gail_cell_with_a_v
             ) == ("not run", "open")  # fmt: skip
     recipe = authors_experts_table(theirs, ours, "paper-recipe experts", every_gail=False)
     assert len(recipe) == 3 and "in band (paper-recipe experts)" in recipe.columns
+
+
+def test_the_favoured_source_by_the_decision_rules_count():
+    from imitate.report.reference import favoured_source
+
+    def table(marks):  # (theirs, ours) per locomotion GAIL cell: "yes", "NO" or "—" (not run)
+        cells = [
+            (t, k) for t in ("halfcheetah", "hopper", "walker", "ant") for k in (4, 11, 18, 25)
+        ]
+        pairs = zip(cells, marks, strict=True)
+        rows = [{"task": t, "k": k, "algo": "gail", "in band (authors' experts)": a,
+                 "in band (ours)": o} for (t, k), (a, o) in pairs]  # fmt: skip
+        rows.append({"task": "cartpole", "k": 1, "algo": "gail",  # not a locomotion cell
+                     "in band (authors' experts)": "yes", "in band (ours)": "NO"})  # fmt: skip
+        return pd.DataFrame(rows)
+
+    # 5 run on theirs, all in band; ours 7 of 16, 2 of those 5: the leader on shared cells
+    marks = [("yes", "yes"), ("yes", "NO"), ("yes", "NO"), ("yes", "yes"), ("yes", "NO")]
+    marks += [("—", "yes")] * 5 + [("—", "NO")] * 6
+    line = favoured_source(table(marks))
+    assert "bring 5 of the 5 run into the paper's band, ours 7 of 16" in line
+    assert "on the 5 cells run on both, 5 against 2" in line
+    assert line.endswith("provisionally the authors' experts, until the 11 cells still to run "
+                         "on one source have run.")  # fmt: skip
+    # theirs 8 in band with ours at 7 and everything run: decided for theirs
+    done = [("yes", "yes")] * 7 + [("yes", "NO")] + [("NO", "NO")] * 8
+    assert favoured_source(table(done)).endswith("the authors' experts, decided.")
+    # a tie keeps ours; so does a lead theirs can no longer overtake
+    tie = [("yes", "yes")] * 7 + [("NO", "NO")] * 9
+    assert favoured_source(table(tie)).endswith("ours, decided.")
+    behind = [("NO", "yes")] * 8 + [("—", "NO")] * 8
+    assert favoured_source(table(behind)).endswith("ours, decided.")
