@@ -282,3 +282,7 @@ def test_in_flight_lists_every_expert_sources_unfinished_runs(tmp_path):
     (finished / "eval.json").write_text("{}")
     listed = CliRunner().invoke(app, ["in-flight", "--results", str(tmp_path)])
     assert listed.exit_code == 0 and listed.output.split() == want
+    # a mistyped --results is an error, not an empty list that commits nothing
+    missing = CliRunner().invoke(app, ["in-flight", "--results", str(tmp_path / "nope")])
+    assert missing.exit_code == 1 and missing.output.startswith("error: results directory ")
+    assert len(missing.output.strip().splitlines()) == 1

@@ -294,6 +294,8 @@ def in_flight_cmd(results: ResultsOpt = Path("results")) -> None:
     from imitate.registry.authors import EXPERT_SOURCES
     from imitate.store.runs import unfinished_checkpoints
 
+    if not results.is_dir():  # a mistyped --results would otherwise list nothing, silently
+        raise ImitateError(f"results directory {results} does not exist")
     for root in dict.fromkeys(expert_results(results, source) for source in EXPERT_SOURCES):
         for ckpt in unfinished_checkpoints(root):
             typer.echo(str(ckpt))
