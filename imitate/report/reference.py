@@ -245,12 +245,15 @@ def favoured_source(table: pd.DataFrame, source: str = "authors' experts") -> st
     return f"{text} FEM and GTAL at k=11 and 18 run on the source with more: {verdict}."
 
 
-def authors_sections(results: Path, t3_ours: pd.DataFrame, ours_runs: pd.DataFrame,
-                     out: Path) -> list[str]:  # fmt: skip
-    """The report's Markdown on the authors' experts and raw results (files beside it)."""
+def authors_sections(results: Path, t3_ours: pd.DataFrame, ours_runs: pd.DataFrame, out: Path,
+                     trees: dict[str, pd.DataFrame]) -> list[str]:  # fmt: skip
+    """The report's Markdown on the authors' experts and raw results (files beside it).
+
+    ``trees``: the runs of each other expert source read (``collect``), by its folder name.
+    """
     from imitate.registry.paper import paper_cells, with_scaled
     from imitate.report.study import entropy_test
-    from imitate.report.tables import collect, table1, table3, write_table
+    from imitate.report.tables import table1, table3, write_table
 
     lines: list[str] = []
     sources = (
@@ -269,11 +272,10 @@ def authors_sections(results: Path, t3_ours: pd.DataFrame, ours_runs: pd.DataFra
          "registry's experts and the paper. [n] is the number of runs."),
     )  # fmt: skip
     for tree, source, name, heading, text in sources:
-        root = results / tree
-        got = collect(root).runs if (root / "runs").is_dir() else None
+        got = trees.get(tree)
         runs = got[got.stale == ""].reset_index(drop=True) if got is not None else []
         if len(runs):
-            t3 = with_scaled(table3(runs), table1(root))
+            t3 = with_scaled(table3(runs), table1(results / tree))
             table = authors_experts_table(t3, t3_ours, source, every_gail=tree == "authors")
             md = write_table(out, name, table)
             lines += [f"## {heading}", "", text, "", md, ""]

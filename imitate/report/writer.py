@@ -148,10 +148,12 @@ def write_report(results: Path, out: Path | None = None, root: str = "runs") -> 
     figs += agg_figs
     cost = cost_table(results, runs)
     md_cost = write_table(out, "cost", cost)
-    # the other expert sources' runs cost the same: their seconds measure the code too
-    others = {label: collect(results / tree, root).runs
-              for label, tree in (("authors'", "authors"), ("paper recipe", "paper-recipe"))
-              if (results / tree / root).is_dir()}  # fmt: skip
+    # the other expert sources' runs, read once: their own tables, and their seconds measure
+    # the code as ours do
+    trees = {tree: collect(results / tree, root).runs for tree in ("authors", "paper-recipe")
+             if (results / tree / root).is_dir()}  # fmt: skip
+    others = {label: trees[tree] for label, tree in (("authors'", "authors"),
+              ("paper recipe", "paper-recipe")) if tree in trees}  # fmt: skip
     by_cpu = cost_by_cpu(runs, {k: v for k, v in others.items() if len(v)})
     md_by_cpu = write_table(out, "cost_by_cpu", by_cpu) if len(by_cpu) else "No run measured."
     md_in_flight = _table_or_none(out, "in_flight", in_flight_table(results, root),
@@ -221,7 +223,7 @@ def write_report(results: Path, out: Path | None = None, root: str = "runs") -> 
         "",
         md_far,
         "",
-        *authors_sections(results, t3, runs, out),
+        *authors_sections(results, t3, runs, out, trees),
         *components_sections(results, out),
         "## Table 1: environments, random and expert performance",
         "",
