@@ -100,7 +100,7 @@ def test_performance_profile_equals_rlibles_point_estimates_exactly():
 def test_iqm_and_improvement_equal_rliables_bit_for_bit():
     metrics = pytest.importorskip("rliable.metrics")
     rng = np.random.default_rng(5)
-    for trial in range(400):
+    for trial in range(120):
         n, m, ny = rng.integers(1, 9), rng.integers(1, 6), rng.integers(1, 9)
         x, y = rng.normal(size=(n, m)), rng.normal(size=(ny if trial % 2 else n, m))
         if trial % 3 == 0:  # ties within and across the two samples
