@@ -1,4 +1,6 @@
-"""Gymnasium's MuJoCo v5 and CartPole ``step``, without their Python overhead, bit for bit.
+"""Gymnasium's MuJoCo v5 ``step``, without its Python overhead, bit for bit.
+
+CartPole's and Acrobot's are in ``classic_step``; ``fast_step`` picks either.
 
 On the lighter MuJoCo tasks Gymnasium's ``step`` spends about as long in Python (bodies looked
 up by name, the healthy check made twice, a state vector built for it, the info dict) as MuJoCo
@@ -28,6 +30,7 @@ VERIFIED_GYMNASIUM = ("1.4.0",)
 """Gymnasium releases whose v5 ``step`` code the functions below were written from."""
 
 CARTPOLE = "gymnasium.envs.classic_control.cartpole"
+ACROBOT = "gymnasium.envs.classic_control.acrobot"
 
 
 def _sum(x: np.ndarray) -> np.floating:
@@ -206,58 +209,6 @@ def _humanoid(env: gymnasium.Env) -> StepFn:
     return step
 
 
-def _cartpole(env: gymnasium.Env) -> StepFn:
-    """``CartPoleEnv.step``: the same numpy scalar arithmetic, returning the float64 state.
-
-    The sampler stores observations as float32, as Gymnasium's ``np.array(state, float32)``
-    casts them; only the attribute lookups, the render check and that copy are saved.
-    """
-    g, mp, total, length = env.gravity, env.masspole, env.total_mass, env.length
-    pml, fmag, tau = env.polemass_length, env.force_mag, env.tau
-    euler = env.kinematics_integrator == "euler"
-    xt, tt, sutton = env.x_threshold, env.theta_threshold_radians, env._sutton_barto_reward
-    contains = env.action_space.contains
-    cos, sin, square, array, f64 = np.cos, np.sin, np.square, np.array, np.float64
-
-    def step(action: np.ndarray) -> tuple[np.ndarray, float, bool]:
-        if not contains(action):
-            raise AssertionError(f"{action!r} ({type(action)}) invalid")
-        if env.state is None:
-            raise AssertionError("Call reset before using step method.")
-        x, x_dot, theta, theta_dot = env.state
-        force = fmag if action == 1 else -fmag
-        costheta = cos(theta)
-        sintheta = sin(theta)
-        temp = (force + pml * square(theta_dot) * sintheta) / total
-        thetaacc = (g * sintheta - costheta * temp) / (
-            length * (4.0 / 3.0 - mp * square(costheta) / total)
-        )
-        xacc = temp - pml * thetaacc * costheta / total
-        if euler:
-            x = x + tau * x_dot
-            x_dot = x_dot + tau * xacc
-            theta = theta + tau * theta_dot
-            theta_dot = theta_dot + tau * thetaacc
-        else:  # semi-implicit euler
-            x_dot = x_dot + tau * xacc
-            x = x + tau * x_dot
-            theta_dot = theta_dot + tau * thetaacc
-            theta = theta + tau * theta_dot
-        env.state = state = array((x, x_dot, theta, theta_dot), dtype=f64)
-        terminated = bool(x < -xt or x > xt or theta < -tt or theta > tt)
-        if not terminated:
-            reward = 0.0 if sutton else 1.0
-        elif env.steps_beyond_terminated is None:
-            env.steps_beyond_terminated = 0  # the pole just fell
-            reward = -1.0 if sutton else 1.0
-        else:  # stepped after the end (the sampler never does): Gymnasium's count, no warning
-            env.steps_beyond_terminated += 1
-            reward = -1.0 if sutton else 0.0
-        return state, reward, terminated
-
-    return step
-
-
 def _builders() -> dict[type, Callable[[gymnasium.Env], StepFn]]:
     from gymnasium.envs.mujoco.ant_v5 import AntEnv
     from gymnasium.envs.mujoco.half_cheetah_v5 import HalfCheetahEnv
@@ -276,10 +227,10 @@ def fast_step(env: gymnasium.Env) -> StepFn | None:
     if gymnasium.__version__ not in VERIFIED_GYMNASIUM or getattr(env, "render_mode", None):
         return None
     module = type(env).__module__
-    if module == CARTPOLE:
-        from gymnasium.envs.classic_control.cartpole import CartPoleEnv
+    if module in (CARTPOLE, ACROBOT):
+        from imitate.sim import classic_step
 
-        return _cartpole(env) if type(env) is CartPoleEnv else None
+        return classic_step.classic_step(env)
     if not module.startswith("gymnasium.envs.mujoco."):
         return None  # decided before anything imports MuJoCo
     build = _builders().get(type(env))
