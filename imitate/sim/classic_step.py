@@ -1,4 +1,4 @@
-"""Gymnasium's CartPole and Acrobot ``step``, without their Python overhead, bit for bit.
+"""Gymnasium's CartPole, Acrobot and MountainCar ``step``, without their overhead, bit for bit.
 
 The classic-control half of ``fast_step`` (which picks these for the exact env classes, on the
 Gymnasium releases it verified): the same arithmetic in the same order, returning what the
@@ -6,6 +6,8 @@ sampler keeps.  ``tests/sim/test_fast_step.py`` compares every step with ``env.s
 """
 
 from __future__ import annotations
+
+import math
 
 import gymnasium
 import numpy as np
@@ -141,16 +143,49 @@ def acrobot(env: gymnasium.Env) -> StepFn:
     return step
 
 
+def mountain_car(env: gymnasium.Env) -> StepFn:
+    """``MountainCarEnv.step`` on Python floats: the same IEEE operations in the same order.
+
+    Gymnasium's step does a few additions on numpy float64 scalars and clips each with
+    ``np.clip``, whose dispatch costs several times the arithmetic; Python floats are the same
+    IEEE doubles and ``min(max(v, lo), hi)`` is ``np.clip``'s result for every number (the
+    bounds are nonzero, so no signed zero can differ).  ``math.cos`` is Gymnasium's own.
+    """
+    force, neg_g, max_speed = env.force, -env.gravity, env.max_speed
+    lo, hi, goal, goal_v = env.min_position, env.max_position, env.goal_position, env.goal_velocity
+    contains, cos, array, f32 = env.action_space.contains, math.cos, np.array, np.float32
+
+    def step(action: np.ndarray) -> tuple[np.ndarray, float, bool]:
+        if not contains(action):
+            raise AssertionError(f"{action!r} ({type(action)}) invalid")
+        state = env.state
+        # a float64 array after a reset (whose elements tolist() gives exactly), a pair after
+        position, velocity = state if type(state) is tuple else state.tolist()
+        velocity = velocity + ((action - 1) * force + cos(3 * position) * neg_g)
+        velocity = min(max(velocity, -max_speed), max_speed)
+        position = min(max(position + velocity, lo), hi)
+        if position == lo and velocity < 0:
+            velocity = 0.0
+        env.state = (position, velocity)
+        terminated = position >= goal and velocity >= goal_v
+        return array((position, velocity), dtype=f32), -1.0, terminated
+
+    return step
+
+
 def classic_step(env: gymnasium.Env) -> StepFn | None:
-    """The fast ``step`` of an unwrapped CartPole or Acrobot env, or None where there is none.
+    """The fast ``step`` of an unwrapped CartPole, Acrobot or MountainCar env, or None.
 
     None for another class, and for Acrobot with torque noise (drawn from the env's generator).
     """
     from gymnasium.envs.classic_control.acrobot import AcrobotEnv
     from gymnasium.envs.classic_control.cartpole import CartPoleEnv
+    from gymnasium.envs.classic_control.mountain_car import MountainCarEnv
 
     if type(env) is CartPoleEnv:
         return cartpole(env)
     if type(env) is AcrobotEnv and not env.torque_noise_max > 0:
         return acrobot(env)
+    if type(env) is MountainCarEnv:
+        return mountain_car(env)
     return None

@@ -1,6 +1,6 @@
 """Gymnasium's MuJoCo v5 ``step``, without its Python overhead, bit for bit.
 
-CartPole's and Acrobot's are in ``classic_step``; ``fast_step`` picks either.
+CartPole's, Acrobot's and MountainCar's are in ``classic_step``; ``fast_step`` picks them.
 
 On the lighter MuJoCo tasks Gymnasium's ``step`` spends about as long in Python (bodies looked
 up by name, the healthy check made twice, a state vector built for it, the info dict) as MuJoCo
@@ -31,6 +31,7 @@ VERIFIED_GYMNASIUM = ("1.4.0",)
 
 CARTPOLE = "gymnasium.envs.classic_control.cartpole"
 ACROBOT = "gymnasium.envs.classic_control.acrobot"
+MOUNTAIN_CAR = "gymnasium.envs.classic_control.mountain_car"
 
 
 def _sum(x: np.ndarray) -> np.floating:
@@ -227,7 +228,7 @@ def fast_step(env: gymnasium.Env) -> StepFn | None:
     if gymnasium.__version__ not in VERIFIED_GYMNASIUM or getattr(env, "render_mode", None):
         return None
     module = type(env).__module__
-    if module in (CARTPOLE, ACROBOT):
+    if module in (CARTPOLE, ACROBOT, MOUNTAIN_CAR):
         from imitate.sim import classic_step
 
         return classic_step.classic_step(env)

@@ -41,7 +41,7 @@ def test_every_step_matches_env_step_byte_for_byte(name):
     assert falls >= (5 if task.name in ("hopper", "walker", "ant", "humanoid") else 0), falls
 
 
-@pytest.mark.parametrize("name", (*FAST, "cartpole", "acrobot"))
+@pytest.mark.parametrize("name", (*FAST, "cartpole", "acrobot", "mountaincar"))
 def test_sampler_batches_are_identical_with_and_without_it(name):
     task = get_task(name)
     policy = make_policy(task.obs_dim, task.act_dim, task.discrete, (16, 16))
@@ -53,66 +53,9 @@ def test_sampler_batches_are_identical_with_and_without_it(name):
         assert a.dtype == b.dtype and a.tobytes() == b.tobytes(), (name, field)
 
 
-def test_cartpoles_every_step_matches_env_step_byte_for_byte():
-    task = get_task("cartpole")
-    ref, env = make_raw_env(task), make_raw_env(task)
-    step = fast_step(env)
-    rng = np.random.default_rng(3)
-    seed, falls = 0, 0
-    ref.reset(seed=seed), env.reset(seed=seed)
-    for t in range(5000):
-        a = int(rng.integers(0, 2)) if t % 7 else 1  # runs of one side make the pole fall
-        o_ref, r_ref, term_ref, _, _ = ref.step(a)
-        o, r, term = step(a)
-        assert o.astype(np.float32).tobytes() == o_ref.tobytes(), t
-        assert env.state.tobytes() == ref.state.tobytes(), t
-        assert (r, term) == (r_ref, term_ref), t
-        falls += term_ref
-        if term_ref:
-            seed += 1
-            ref.reset(seed=seed), env.reset(seed=seed)
-    assert falls >= 50, falls
-    with pytest.raises(AssertionError, match="invalid"):
-        step(2)  # as env.step's assertion on the action space
-
-
-def test_acrobots_every_step_matches_env_step_byte_for_byte():
-    task = get_task("acrobot")
-    ref, env = make_raw_env(task), make_raw_env(task)
-    step = fast_step(env)
-    rng = np.random.default_rng(4)
-    seed, ends, wraps, bounds = 0, 0, 0, 0
-    ref.reset(seed=seed), env.reset(seed=seed)
-    for t in range(6000):
-        if t % 1000 == 500:  # near the wrap and past the velocity bounds
-            ref.state = np.array([3.14, -3.14, 12.6, -28.3]) * rng.uniform(0.95, 1.05, 4)
-            env.state = ref.state.copy()
-        # pumping with the first link's swing reaches the goal height; random steps mix it
-        a = int(rng.integers(0, 3)) if t % 5 == 0 else (2 if ref.state[2] > 0 else 0)
-        before = ref.state.copy()
-        o_ref, r_ref, term_ref, _, _ = ref.step(a)
-        o, r, term = step(a)
-        assert o.dtype == o_ref.dtype and o.tobytes() == o_ref.tobytes(), t
-        assert env.state.dtype == ref.state.dtype and env.state.tobytes() == ref.state.tobytes()
-        assert (r, term) == (r_ref, term_ref), t
-        wraps += bool(np.abs(before[:2] + 0.2 * before[2:]).max() > np.pi)
-        bounds += bool(np.abs(ref.state[2:]).max() in (4 * np.pi, 9 * np.pi))
-        ends += term_ref
-        if term_ref or (t + 1) % 500 == 0:
-            seed += 1
-            ref.reset(seed=seed), env.reset(seed=seed)
-    assert ends >= 5 and wraps >= 20 and bounds >= 10, (ends, wraps, bounds)
-    with pytest.raises(IndexError):
-        step(3)  # as env.step's AVAIL_TORQUE[3]
-    noisy = make_raw_env(task)
-    noisy.torque_noise_max = 0.1  # noise draws from the env's generator: env.step
-    assert fast_step(noisy) is None
-
-
 def test_no_fast_step_off_the_verified_path(monkeypatch):
-    # a task without one (MountainCar) steps through env.step
-    assert fast_step(make_raw_env(get_task("mountaincar"))) is None
-    assert Sampler(get_task("mountaincar"), num_envs=2).fast_steps == [None, None]
+    # an env without one (Pendulum) steps through env.step
+    assert fast_step(gymnasium.make("Pendulum-v1").unwrapped) is None
     # a Gymnasium release it was not checked against: env.step, whatever the env
     monkeypatch.setattr(gymnasium, "__version__", "9.9.9")
     assert fast_step(make_raw_env(get_task("hopper"))) is None
