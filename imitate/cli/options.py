@@ -35,20 +35,20 @@ def _readable(params: list[Any]) -> list[Any]:
     return params
 
 
-class ReadableCommand(typer.core.TyperCommand):
-    """A typer command whose help shows no Python types (see ``_readable``)."""
+class _Readable:
+    """``get_params`` without Python types, for a typer command or group (see ``_readable``)."""
 
     def get_params(self, ctx: Any) -> list[Any]:
-        """The command's parameters, with the help option last, as click's."""
-        return _readable(super().get_params(ctx))
+        """The parameters, with the help option last, as click's."""
+        return _readable(super().get_params(ctx))  # type: ignore[misc]
 
 
-class ReadableGroup(typer.core.TyperGroup):
-    """The ``imitate`` group, its help without Python types (see ``_readable``)."""
+class ReadableCommand(_Readable, typer.core.TyperCommand):
+    """A typer command whose help shows no Python types."""
 
-    def get_params(self, ctx: Any) -> list[Any]:
-        """The group's parameters, with the help option last, as click's."""
-        return _readable(super().get_params(ctx))
+
+class ReadableGroup(_Readable, typer.core.TyperGroup):
+    """The ``imitate`` group, its help without Python types."""
 
 
 ResultsOpt = Annotated[Path, typer.Option("--results", help="Results directory.", metavar="DIR")]
