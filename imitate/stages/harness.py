@@ -195,14 +195,13 @@ def run_trpo(
         if not keep_checkpoint:  # an imitation run: a finished one is a result, never replaced
             refuse_to_replace(out, config)
         eval_path, ckpt_path = out / "eval.json", out / "checkpoint.pt"
-        rows: list[dict[str, Any]] = []
-        timing: list[dict[str, Any]] = []
+        rows, timing, lineage = [], [], None  # lineage: the checkpoint's trained_by
         if ckpt_path.exists():
             _check_checkpoint_is_this_run(out / "config.json", config, ckpt_path)
-            rows, timing = _resume(ckpt_path, state, cfg, sampling, seed)
+            rows, timing, lineage = _resume(ckpt_path, state, cfg, sampling, seed)
         eval_path.unlink(missing_ok=True)
         prov = provenance()
-        prov["trained_by"] = trained_by(out / "config.json", prov, len(rows))
+        prov["trained_by"] = trained_by(out / "config.json", prov, len(rows), lineage)
         warn_if_versions_changed(prov["trained_by"], title, len(rows))
         write_json(out / "config.json", {**config, **prov})
         progress, timing_log = (
@@ -235,7 +234,9 @@ def run_trpo(
                 # take a tenth of a second) do not spend a tenth of their time pickling
                 now = time.monotonic()
                 if stopping or st.iteration == cfg.iterations or now - saved[0] >= CHECKPOINT_S:
-                    _save_checkpoint(ckpt_path, st, cfg, sampling, seed, rows, timing)
+                    # the rows, and the lineage (config.json's too) kept with the rows it made
+                    tables = {"rows": rows, "timing": timing, "trained_by": prov["trained_by"]}
+                    _save_checkpoint(ckpt_path, st, cfg, sampling, seed, tables)
                     saved[0] = now
                 progress.append(prow)
                 timing_log.append(trow)
@@ -300,8 +301,7 @@ def _save_checkpoint(
     cfg: TRPOConfig,
     sampling: SamplerConfig,
     seed: int,
-    rows: list[dict[str, Any]],
-    timing: list[dict[str, Any]],
+    tables: dict[str, list[dict[str, Any]]],
 ) -> None:
     buf = io.BytesIO()
     torch.save(
@@ -314,8 +314,7 @@ def _save_checkpoint(
             "policy": st.policy.state_dict(),
             "value": st.value.state_dict(),
             "cost": st.cost.state_dict(),
-            "rows": rows,
-            "timing": timing,
+            **tables,
         },
         buf,
     )
@@ -324,10 +323,11 @@ def _save_checkpoint(
 
 def _resume(
     path: Path, st: TrainState, cfg: TRPOConfig, sampling: SamplerConfig, seed: int
-) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+) -> tuple[list[dict[str, Any]], list[dict[str, Any]], list[dict[str, Any]] | None]:
     """Restore ``st`` from a checkpoint made with the same config (a larger budget is allowed).
 
-    Checkpoints written of older revisions keep the sampler's settings inside ``trpo``.
+    Returns its progress and timing rows and its ``trained_by`` (None in checkpoints written
+    before they kept it).  Those of older revisions keep the sampler's settings in ``trpo``.
     """
     blob = _load_torch(path)
     try:
@@ -345,6 +345,6 @@ def _resume(
         st.value.load_state_dict(blob["value"])
         st.cost.load_state_dict(blob["cost"])
         st.iteration, st.env_steps = int(blob["iteration"]), int(blob["env_steps"])
-        return list(blob["rows"]), list(blob["timing"])
+        return list(blob["rows"]), list(blob["timing"]), blob.get("trained_by")
     except (KeyError, TypeError, RuntimeError) as e:
         raise ImitateError(f"corrupt checkpoint {path}: {e}; rerun with --force") from None

@@ -14,17 +14,26 @@ from typing import Any
 from imitate.store.runs import ImitateError, read_json
 
 
-def trained_by(config_path: Path, prov: dict[str, Any], iteration: int) -> list[dict[str, Any]]:
+def trained_by(
+    config_path: Path,
+    prov: dict[str, Any],
+    iteration: int,
+    saved: list[dict[str, Any]] | None = None,
+) -> list[dict[str, Any]]:
     """Which revisions and package versions trained this run, from which iteration.
 
     A resumed run has several entries: a new one wherever the git revision or the numeric
     packages (``versions``: torch, numpy, MuJoCo, the CPU, ...) changed, because either can
-    change the numbers.  Entries written before versions were recorded per entry take the
+    change the numbers.  ``saved`` is the history the run's checkpoint kept, its durable
+    record, which is taken over ``config.json``'s (a file that can be restored or lost while
+    the run goes on).  Entries written before versions were recorded per entry take the
     ``versions`` of the ``config.json`` they were read from (its last writer's).
     """
     revision, versions = prov["git_revision"], prov.get("versions", {})
     history: list[dict[str, Any]] = []
-    if iteration > 0 and config_path.exists():
+    if iteration > 0 and saved:
+        history = [dict(h) for h in saved if h["from_iteration"] < iteration]
+    elif iteration > 0 and config_path.exists():
         try:
             prev = read_json(config_path)
         except ImitateError:

@@ -194,6 +194,33 @@ def test_a_run_resumed_at_another_revision_records_both(tmp_path, monkeypatch):
     ]
 
 
+def test_the_lineage_survives_a_lost_or_restored_config(tmp_path, monkeypatch):
+    import imitate.stages.harness as harness
+
+    task = TASKS["cartpole"]
+    out = tmp_path / "experts/cartpole"
+    for rev, iterations in (("aaa", 2), ("bbb", 3)):
+        monkeypatch.setattr(
+            harness, "provenance", lambda r=rev: {"git_revision": r, "versions": {}}
+        )
+        train_expert(task, tmp_path, seed=1, iterations=iterations, batch_size=500)
+        if rev == "aaa":
+            older = (out / "config.json").read_text()
+    # config.json restored to its copy from before the resume at bbb (a checkout, a backup),
+    # then lost outright: the checkpoint keeps the lineage of the rows it holds
+    expected = [{"git_revision": "aaa", "from_iteration": 0, "versions": {}},
+                {"git_revision": "bbb", "from_iteration": 2, "versions": {}},
+                {"git_revision": "ccc", "from_iteration": 3, "versions": {}}]  # fmt: skip
+    for damage, iterations in (("restored", 4), ("lost", 5)):
+        if damage == "restored":
+            (out / "config.json").write_text(older)
+        else:
+            (out / "config.json").unlink()
+        monkeypatch.setattr(harness, "provenance", lambda: {"git_revision": "ccc", "versions": {}})
+        train_expert(task, tmp_path, seed=1, iterations=iterations, batch_size=500)
+        assert json.loads((out / "config.json").read_text())["trained_by"] == expected, damage
+
+
 def test_a_run_resumed_under_other_versions_records_them_and_warns(tmp_path, monkeypatch, capsys):
     import imitate.stages.harness as harness
 
