@@ -67,7 +67,7 @@ def cartpole(env: gymnasium.Env) -> StepFn:
     return step
 
 
-def acrobot(env: gymnasium.Env) -> StepFn:
+def acrobot(env: gymnasium.Env) -> StepFn | None:
     """``AcrobotEnv.step``: its 4th-order Runge-Kutta step written out for the one state.
 
     Gymnasium's ``rk4`` builds arrays for each of its four derivative calls and its ``step``
@@ -77,13 +77,14 @@ def acrobot(env: gymnasium.Env) -> StepFn:
     several times cheaper to add and multiply, with numpy's own ``cos`` and ``sin``, so the
     state after each step is Gymnasium's bit for bit.  The torque, a state element whose
     derivative is 0, passes through unchanged, as in ``rk4``.  Sampling Acrobot is its
-    physics: Gymnasium's step cost about 300 µs here, this one a few tens.
+    physics: Gymnasium's step cost about 300 µs here, this one a few tens.  None with torque
+    noise, which draws from the env's generator: ``env.step`` steps that env.
     """
+    if env.torque_noise_max > 0:
+        return None
     m1, m2, l1, lc1 = env.LINK_MASS_1, env.LINK_MASS_2, env.LINK_LENGTH_1, env.LINK_COM_POS_1
     lc2, i1, i2, g = env.LINK_COM_POS_2, env.LINK_MOI, env.LINK_MOI, 9.8
     book, torques, dt = env.book_or_nips != "nips", env.AVAIL_TORQUE, env.dt - 0
-    if env.torque_noise_max > 0:
-        raise ValueError("torque noise draws from the env's generator: step with env.step")
     dt2, dt6 = dt / 2.0, dt / 6.0
     max1, max2, pi = env.MAX_VEL_1, env.MAX_VEL_2, np.pi
     np_cos, np_sin, array, f64, f32 = np.cos, np.sin, np.array, np.float64, np.float32
@@ -184,7 +185,7 @@ def classic_step(env: gymnasium.Env) -> StepFn | None:
 
     if type(env) is CartPoleEnv:
         return cartpole(env)
-    if type(env) is AcrobotEnv and not env.torque_noise_max > 0:
+    if type(env) is AcrobotEnv:
         return acrobot(env)
     if type(env) is MountainCarEnv:
         return mountain_car(env)
