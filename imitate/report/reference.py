@@ -256,6 +256,7 @@ def authors_sections(results: Path, t3_ours: pd.DataFrame, ours_runs: pd.DataFra
     from imitate.report.tables import table1, table3, write_table
 
     lines: list[str] = []
+    theirs_data = pd.DataFrame()  # our runs on the authors' experts, for the reference below
     sources = (
         ("authors", "authors' experts", "table3_authors_experts", "Table 3 on the authors' experts",
          "The same algorithms, budgets and evaluation, on datasets sampled by our pool (the "
@@ -281,11 +282,14 @@ def authors_sections(results: Path, t3_ours: pd.DataFrame, ours_runs: pd.DataFra
             lines += [f"## {heading}", "", text, "", md, ""]
             if tree == "authors":
                 lines += [favoured_source(table, source), ""]
+                theirs_data = runs
     ref = authors_runs()
     paper = paper_cells()
     check = reference_check(ref, paper)
     versus = versus_authors(ours_runs, ref, paper)
     md_vs = write_table(out, "versus_authors", _fmt(versus)) if len(versus) else "No cell run."
+    same = versus_authors(theirs_data, ref, paper) if len(theirs_data) else pd.DataFrame()
+    md_same = write_table(out, "versus_authors_same_experts", _fmt(same)) if len(same) else ""
     ent = entropy_test(ref)
     md_ent = write_table(out, "reacher_entropy_test_authors", ent) if len(ent) else ""
     lines += [
@@ -304,6 +308,12 @@ def authors_sections(results: Path, t3_ours: pd.DataFrame, ours_runs: pd.DataFra
         "",
         md_vs,
         "",
+        *(["The same test for our runs on the authors' own experts: the same expert snapshots "
+           "behind both sides, our datasets sampled from them today by the paper's rule, so "
+           "that what differs is our algorithms, today's envs and the draw of the dataset "
+           "(`imitate draws`). Where a cell differs above and not here, the expert explains the "
+           "difference; where it differs in both, something else does.", "", md_same, ""]
+          if md_same else []),
         *(["The paper's causal-entropy test reproduced on the authors' own Reacher runs "
            "(one-sided rank-sum, GAIL at λ against λ = 0):", "", md_ent, ""] if md_ent else []),
     ]  # fmt: skip

@@ -1,5 +1,7 @@
 """The authors' raw results: they are Table 3, and our runs are tested against theirs."""
 
+import math
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -131,3 +133,49 @@ def test_the_favoured_source_by_the_decision_rules_count():
     assert favoured_source(table(tie)).endswith("ours, decided.")
     behind = [("NO", "yes")] * 8 + [("—", "NO")] * 8
     assert favoured_source(table(behind)).endswith("ours, decided.")
+
+
+def _runs(results, task, algo, k, means):
+    """Finished runs of ``algo`` at ``k`` under ``results``, one per mean (one return each)."""
+    import json
+
+    for seed, mean in enumerate(means):
+        d = results / "runs" / task / algo / f"trajs-{k}" / f"seed-{seed}"
+        d.mkdir(parents=True)
+        cfg = {"task": task, "algo": algo, "trajectories": k, "seed": seed,
+               "causal_entropy": 0.0, "algo_version": 2,
+               "trpo": {"iterations": 301, "batch_size": 5000}}  # fmt: skip
+        (d / "config.json").write_text(json.dumps(cfg))
+        (d / "eval.json").write_text(json.dumps({"returns": [mean]}))
+
+
+def test_runs_on_the_authors_experts_are_tested_against_the_authors_runs_too(tmp_path):
+    from imitate.report.reference import authors_sections
+    from imitate.report.tables import collect, table3
+
+    # The authors' 7 CartPole k=1 GAIL runs all score 200. Ours on our expert fall short in
+    # every run; ours on their expert reach it in every run.
+    _runs(tmp_path, "cartpole", "gail", 1, [150.0, 160.0, 170.0])
+    _runs(tmp_path / "authors", "cartpole", "gail", 1, [200.0, 200.0, 200.0])
+    ours = collect(tmp_path).runs
+    trees = {"authors": collect(tmp_path / "authors").runs}
+    out = tmp_path / "report"
+    out.mkdir()
+    text = "\n".join(authors_sections(tmp_path, table3(ours), ours, out, trees))
+    key = ["task", "trajectories", "algo"]
+    above = pd.read_csv(out / "versus_authors.csv").set_index(key).loc[("cartpole", 1, "gail")]
+    same = pd.read_csv(out / "versus_authors_same_experts.csv").set_index(key)
+    here = same.loc[("cartpole", 1, "gail")]
+    assert (above["runs (ours)"], above["runs (authors)"], above["ours"]) == (3, 7, 160.0)
+    # complete separation of 3 against 7 tied: scipy's tie-corrected normal approximation
+    z = (3 * 7 / 2 - 0.5) / np.sqrt(3 * 7 / 12 * (11 - (7**3 - 7) / (10 * 9)))
+    assert above["p (Mann-Whitney)"] == round(2 * (1 - 0.5 * (1 + math.erf(z / np.sqrt(2)))), 3)
+    assert above["verdict"] == "differ (p < .05)"
+    assert (here["runs (ours)"], here["ours"], here["p (Mann-Whitney)"]) == (3, 200.0, 1.0)
+    assert here["verdict"] == "no evidence of a difference"  # so the expert explains it
+    assert "The same test for our runs on the authors' own experts" in text
+    # no runs on their experts: no such table
+    for f in out.glob("versus_authors_same_experts.*"):
+        f.unlink()
+    text = "\n".join(authors_sections(tmp_path, table3(ours), ours, out, {}))
+    assert "own experts" not in text and not (out / "versus_authors_same_experts.csv").exists()
