@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import io
 import pickle
+import warnings
 from functools import cache
 from pathlib import Path
 from typing import Any
@@ -135,7 +136,11 @@ def versus_authors(ours: pd.DataFrame, ref: pd.DataFrame, paper: pd.DataFrame) -
         welch = mwu = float("nan")
         if stats is not None:
             if len(a) > 1 and (a.std() > 0 or b.std() > 0):
-                welch = float(stats.ttest_ind(a, b, equal_var=False).pvalue)
+                with warnings.catch_warnings():
+                    # scipy warns when a sample's spread is tiny beside its mean, as when every
+                    # run reaches CartPole's 200: an exact zero variance, and a right p-value
+                    warnings.filterwarnings("ignore", "Precision loss", RuntimeWarning)
+                    welch = float(stats.ttest_ind(a, b, equal_var=False).pvalue)
             if not (np.all(a == a[0]) and np.all(b == a[0])):  # two identical constants: no test
                 mwu = float(stats.mannwhitneyu(a, b, alternative="two-sided").pvalue)
             else:

@@ -1,6 +1,7 @@
 """The authors' raw results: they are Table 3, and our runs are tested against theirs."""
 
 import math
+import warnings
 
 import numpy as np
 import pandas as pd
@@ -161,7 +162,9 @@ def test_runs_on_the_authors_experts_are_tested_against_the_authors_runs_too(tmp
     trees = {"authors": collect(tmp_path / "authors").runs}
     out = tmp_path / "report"
     out.mkdir()
-    text = "\n".join(authors_sections(tmp_path, table3(ours), ours, out, trees))
+    with warnings.catch_warnings():  # a one-valued sample (all 200) is no cause for a warning
+        warnings.simplefilter("error", RuntimeWarning)
+        text = "\n".join(authors_sections(tmp_path, table3(ours), ours, out, trees))
     key = ["task", "trajectories", "algo"]
     above = pd.read_csv(out / "versus_authors.csv").set_index(key).loc[("cartpole", 1, "gail")]
     same = pd.read_csv(out / "versus_authors_same_experts.csv").set_index(key)
