@@ -20,12 +20,12 @@ import numpy as np
 import torch
 
 from imitate.learn.bc import BCConfig, train_bc
-from imitate.learn.nets import ValueNet, make_policy
+from imitate.learn.nets import Policy, ValueNet, make_policy
 from imitate.learn.trpo import TrainState
 from imitate.registry.algorithms import UnknownAlgorithm, resolve
 from imitate.registry.config import GAILConfig, SamplerConfig, TRPOConfig, apply_overrides, to_dict
 from imitate.registry.tasks import Task
-from imitate.sim.rollout import evaluate
+from imitate.sim.rollout import Batch, evaluate
 from imitate.sim.samplers import make_sampler, sampler_config
 from imitate.stages.demos import Demos, dataset_file, load_demos
 from imitate.stages.harness import (
@@ -229,22 +229,40 @@ def _run_bc(out: Path, task: Task, demos: Demos, seed: int, config: dict[str, An
             if tb is not None:
                 tb.append(row, int(row["step"]))
 
-        policy = make_policy(task.obs_dim, task.act_dim, task.discrete)
         t0 = time.perf_counter()
         try:
-            best = train_bc(policy, demos.obs, demos.acts, cfg,
-                            np.random.default_rng([seed, 0xBC]), log)  # fmt: skip
+            best, ev = train_and_evaluate_bc(task, demos, seed, cfg, sampling, log)
         finally:
             if tb is not None:
                 tb.close()
         save_policy(out / "policy.pt", best, task)
-        sampler = make_sampler(task, sampling.num_envs, sampling.backend)
-        ev = evaluate(sampler, best.actor(deterministic=True), task.eval_trajs, seed)
         write_json(out / "wall.json", {"train_s": time.perf_counter() - t0, "env_steps": 0})
         record = evaluation(ev.returns, ev.lengths, deterministic=True, seed=seed, env_steps=0)
         _record_components(out, task, best, seed)
         write_json(out / "eval.json", record)
         return record
+
+
+def train_and_evaluate_bc(
+    task: Task,
+    demos: Demos,
+    seed: int,
+    cfg: BCConfig,
+    sampling: SamplerConfig,
+    log: Callable[[dict[str, float]], None],
+    policy: Policy | None = None,
+) -> tuple[Policy, Batch]:
+    """BC's training and evaluation as a run makes them: (the kept snapshot, its evaluation).
+
+    Call it after ``torch.manual_seed(seed)``, as ``run`` does: the fresh policy's weights come
+    from torch's generator.  ``policy``: a policy to train instead (``scripts/bc_ablation.py``
+    passes one with an ingredient changed).
+    """
+    if policy is None:
+        policy = make_policy(task.obs_dim, task.act_dim, task.discrete)
+    best = train_bc(policy, demos.obs, demos.acts, cfg, np.random.default_rng([seed, 0xBC]), log)
+    sampler = make_sampler(task, sampling.num_envs, sampling.backend)
+    return best, evaluate(sampler, best.actor(deterministic=True), task.eval_trajs, seed)
 
 
 COMPONENT_EPISODES = 5

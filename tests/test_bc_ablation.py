@@ -1,0 +1,117 @@
+"""scripts/bc_ablation.py: BC variants trained as the runs are, checked against the runs."""
+
+import importlib.util
+import json
+import sys
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from imitate.registry.tasks import get_task
+from imitate.stages import imitation
+
+_PATH = Path(__file__).resolve().parents[1] / "scripts" / "bc_ablation.py"
+_spec = importlib.util.spec_from_file_location("bc_ablation", _PATH)
+ablation = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(ablation)
+
+CARTPOLE = get_task("cartpole")
+
+
+def test_cells_and_variants_parse_and_bad_ones_name_the_problem():
+    assert ablation.parse_cells("mountaincar:10, cartpole:4") == [("mountaincar", 10),
+                                                                  ("cartpole", 4)]  # fmt: skip
+    assert ablation.parse_variant("steps=201") == ("steps", 201)
+    assert ablation.parse_variant("raw-obs") == ("raw-obs", None)
+    for bad, msg in [("cartpole", "not TASK:K"), ("cartpole:0", "not TASK:K"),
+                     ("pong:4", "--cells: unknown task"), ("", "names no cell")]:  # fmt: skip
+        with pytest.raises(SystemExit, match=msg):
+            ablation.parse_cells(bad)
+    for bad in ("steps=0", "steps=x", "dropout"):
+        with pytest.raises(SystemExit, match="unknown variant"):
+            ablation.parse_variant(bad)
+
+
+def test_a_variant_of_the_runs_own_ingredients_repeats_the_run_exactly(cartpole_results):
+    # ``imitate run bc --iterations 21`` and the variant steps=21 are the same BC, seed for seed
+    for seed in (0, 1):
+        rec = imitation.run(CARTPOLE, "bc", 1, seed, cartpole_results, iterations=21)
+        r = ablation.bc_run(cartpole_results, "cartpole", 1, seed, "steps=21")
+        assert r["mean_return"] == rec["mean"]
+        assert r["kept_step"] in (0, 20)  # validation after steps 0 and 20, the last
+        c = ablation.committed_run(cartpole_results, "cartpole", 1, seed)
+        assert c["mean_return"] == rec["mean"] and c["kept_step"] == r["kept_step"]
+
+
+def test_raw_observations_leave_the_standardiser_unfitted(cartpole_results, monkeypatch):
+    seen = []
+    real = imitation.train_and_evaluate_bc
+
+    def spy(task, demos, seed, cfg, sampling, log, policy=None):
+        out = real(task, demos, seed, cfg, sampling, log, policy)
+        seen.append(out[0].obsnorm)
+        return out
+
+    monkeypatch.setattr(ablation, "train_and_evaluate_bc", spy)
+    ablation.bc_run(cartpole_results, "cartpole", 1, 0, "steps=11")
+    ablation.bc_run(cartpole_results, "cartpole", 1, 0, "raw-obs")
+    fitted, raw = seen
+    assert float(fitted.count) > 0 and float(raw.count) == 0  # the identity until an update
+
+
+def _committed(root: Path, seed: int, mean: float, cpu: str | None) -> None:
+    d = root / "runs" / "cartpole" / "bc" / "trajs-1" / f"seed-{seed}"
+    d.mkdir(parents=True, exist_ok=True)
+    (d / "eval.json").write_text(json.dumps({"mean": mean}))
+    (d / "config.json").write_text(json.dumps({"versions": {"cpu_id": cpu}}))
+
+
+def _runs(*means: float) -> pd.DataFrame:
+    return pd.DataFrame({"task": "cartpole", "trajectories": 1, "seed": range(len(means)),
+                         "mean_return": means})  # fmt: skip
+
+
+def test_the_check_counts_repeats_and_stops_on_a_difference_on_the_runs_own_cpu(tmp_path):
+    here = "cpu A"
+    _committed(tmp_path, 0, 10.0, "other cpu")
+    _committed(tmp_path, 1, 20.0, "other cpu")
+    assert ablation.check(_runs(10.0, 21.0), tmp_path, here) == (
+        "1 of 2 repeated exactly (committed on other cpu)"
+    )
+    _committed(tmp_path, 1, 20.0, here)
+    assert ablation.check(_runs(10.0, 20.0), tmp_path, here) == (
+        f"2 of 2 repeated exactly (committed on {here}, other cpu)"
+    )
+    _committed(tmp_path, 0, 10.0, here)
+    assert ablation.check(_runs(10.0, 20.0), tmp_path, here) == (
+        "2 of 2 repeated exactly (committed on this CPU)"
+    )
+    with pytest.raises(SystemExit, match="seed-1: trained again on its own CPU it scores 21.0"):
+        ablation.check(_runs(10.0, 21.0), tmp_path, here)
+    assert ablation.check(_runs(1.0), tmp_path / "none", here) == "no committed runs"
+
+
+def test_the_table_sets_each_variant_beside_the_authors_runs(cartpole_results, monkeypatch):
+    for seed in (0, 1):
+        imitation.run(CARTPOLE, "bc", 1, seed, cartpole_results, iterations=21)
+    out = cartpole_results / "ablation.md"
+    argv = ["bc_ablation.py", "--experts", "ours", "--results", str(cartpole_results),
+            "--cells", "cartpole:1", "--variants", "committed,steps=21", "--seeds", "2",
+            "--out", str(out)]  # fmt: skip
+    monkeypatch.setattr(sys, "argv", argv)
+    ablation.main()
+    text = out.read_text()
+    assert "| cartpole | 1 | committed | 2 |" in text and "| cartpole | 1 | steps=21 | 2 |" in text
+    assert "71.94 ± 23.94 [7]" in text  # the authors' 7 BC runs at k=1 (Table 3's cell)
+    runs = pd.read_csv(out.with_suffix(".csv"))
+    a = runs[runs.variant == "committed"].mean_return.to_numpy()
+    b = runs[runs.variant == "steps=21"].mean_return.to_numpy()
+    assert (a == b).all() and len(a) == 2
+
+
+def test_a_source_without_the_tasks_data_is_one_line(tmp_path, monkeypatch):
+    monkeypatch.setattr(sys, "argv", ["bc_ablation.py", "--results", str(tmp_path),
+                                      "--cells", "cartpole:1"])  # fmt: skip
+    with pytest.raises(SystemExit, match="no cartpole dataset there"):
+        ablation.main()
