@@ -21,7 +21,8 @@ two-sided, as in the report's tables against the authors).  Variants:
 - ``steps=N``: N minibatch steps instead of the task's (validation at the task's interval and
   at the last step, as always).
 
-Writes ``results/report/bc_ablation.md`` and ``.csv`` (``--out``); nothing there feeds Table 3.
+Writes ``results/report/bc_ablation.md`` (``--out``) and, run by run as they finish, ``.csv``
+beside it, from which an interrupted invocation resumes; nothing there feeds Table 3.
 """
 
 from __future__ import annotations
@@ -45,7 +46,7 @@ from imitate.report.tables import markdown_table
 from imitate.sim.samplers import sampler_config
 from imitate.stages.demos import load_demos
 from imitate.stages.imitation import train_and_evaluate_bc
-from imitate.store.runs import atomic_write_bytes, cpu_id
+from imitate.store.runs import atomic_write_bytes, cpu_id, dataset_digest
 
 DEFAULT_CELLS = "mountaincar:10,cartpole:4,acrobot:10"
 
@@ -176,6 +177,44 @@ def table(runs: pd.DataFrame, root: Path) -> pd.DataFrame:
     return pd.DataFrame(out)
 
 
+KEY = ["task", "trajectories", "variant", "seed"]
+
+
+def collect(root: Path, cells: list[tuple[str, int]], variants: list[str], seeds: int,
+            csv: Path) -> pd.DataFrame:  # fmt: skip
+    """Every requested run: those ``csv`` holds already are reused, the others trained.
+
+    ``csv`` is rewritten (atomically) after each trained run, so an interrupted invocation
+    resumes where it stopped.  A row is reused only while its dataset is the one it ran on (its
+    ``data_sha256``); rows of other cells stay in the file.  ``committed`` rows are read afresh.
+    """
+    try:
+        old = pd.read_csv(csv).to_dict("records")
+    except (OSError, ValueError):  # none yet, or unreadable: every run is trained
+        old = []
+    store = {tuple(r[c] for c in KEY): r for r in old
+             if set(KEY) <= set(r) and r["variant"] != "committed"}  # fmt: skip
+    digests = {t: dataset_digest(root, t) for t, _ in cells}
+    plan = [(t, k, v, s) for t, k in cells for v in variants for s in range(seeds)]
+    csv.parent.mkdir(parents=True, exist_ok=True)
+    rows = []
+    for i, (t, k, v, s) in enumerate(plan, 1):
+        r = store.get((t, k, v, s))
+        if r is None or r.get("data_sha256") != digests[t]:
+            r = bc_run(root, t, k, s, v) | {"data_sha256": digests[t]}
+            if v != "committed":
+                store[(t, k, v, s)] = r
+                atomic_write_bytes(csv, pd.DataFrame(list(store.values())).to_csv(
+                    index=False).encode())  # fmt: skip
+            print(f"[{i}/{len(plan)}] {t} k={k} {v} seed {s}: {r['mean_return']:.2f}",
+                  flush=True)  # fmt: skip
+        rows.append(r)
+    committed_rows = [r for r in rows if r["variant"] == "committed"]
+    atomic_write_bytes(csv, pd.DataFrame([*store.values(), *committed_rows]).to_csv(
+        index=False).encode())  # fmt: skip
+    return pd.DataFrame(rows)
+
+
 def main() -> None:
     """Run the variants over the cells and seeds; write the table."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
@@ -196,18 +235,15 @@ def main() -> None:
     for task, _ in cells:
         if not (root / "data" / task).is_dir():
             raise SystemExit(f"{root / 'data' / task} does not exist: no {task} dataset there")
-    runs = pd.DataFrame([bc_run(root, t, k, s, v) for t, k in cells for v in variants
-                         for s in range(args.seeds)])  # fmt: skip
-    df = table(runs, root)
     out = args.out or args.results / "report" / "bc_ablation.md"
+    runs = collect(root, cells, variants, args.seeds, out.with_suffix(".csv"))
+    df = table(runs, root)
     cmd = (f"python scripts/bc_ablation.py --experts {args.experts} --cells {args.cells} "
            f"--variants {args.variants} --seeds {args.seeds}")  # fmt: skip
     text = (f"# BC with one ingredient changed, against the authors' BC\n\nRegenerate: `{cmd}` "
             f"(CPU {cpu_id() or 'unrecorded'}). Experts and data: `{root}`. ± is the population"
             " std of the per-run means, as Table 3's.\n\n" + markdown_table(df) + "\n")  # fmt: skip
-    out.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_bytes(out, text.encode())
-    atomic_write_bytes(out.with_suffix(".csv"), runs.to_csv(index=False).encode())
     print(text)
 
 

@@ -115,3 +115,31 @@ def test_a_source_without_the_tasks_data_is_one_line(tmp_path, monkeypatch):
                                       "--cells", "cartpole:1"])  # fmt: skip
     with pytest.raises(SystemExit, match="no cartpole dataset there"):
         ablation.main()
+
+
+def test_an_interrupted_ablation_resumes_from_its_csv_and_retrains_runs_of_other_data(
+    cartpole_results, monkeypatch
+):
+    from imitate.store.runs import dataset_digest
+
+    csv = cartpole_results / "ablation.csv"
+    digest = dataset_digest(cartpole_results, "cartpole")
+    pd.DataFrame([
+        {"task": "cartpole", "trajectories": 1, "algo": "bc", "causal_entropy": 0.0,
+         "variant": "steps=21", "seed": 0, "mean_return": 123.0, "kept_step": 20,
+         "data_sha256": digest},
+        {"task": "cartpole", "trajectories": 1, "algo": "bc", "causal_entropy": 0.0,
+         "variant": "steps=21", "seed": 1, "mean_return": 456.0, "kept_step": 20,
+         "data_sha256": "another dataset"},
+        {"task": "acrobot", "trajectories": 4, "algo": "bc", "causal_entropy": 0.0,
+         "variant": "raw-obs", "seed": 0, "mean_return": -90.0, "kept_step": 100,
+         "data_sha256": "x"},
+    ]).to_csv(csv, index=False)  # fmt: skip
+    trained = []
+    real = ablation.bc_run
+    monkeypatch.setattr(ablation, "bc_run", lambda *a: trained.append(a) or real(*a))
+    runs = ablation.collect(cartpole_results, [("cartpole", 1)], ["steps=21"], 2, csv)
+    assert [a[3] for a in trained] == [1]  # seed 0 reused; seed 1 ran on another dataset
+    assert runs.mean_return.iloc[0] == 123.0 and runs.mean_return.iloc[1] != 456.0
+    kept = pd.read_csv(csv)
+    assert len(kept) == 3 and (kept.task == "acrobot").any()  # another cell's row stays
