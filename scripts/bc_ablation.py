@@ -28,6 +28,7 @@ beside it, from which an interrupted invocation resumes; nothing there feeds Tab
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 from pathlib import Path
 from typing import Any
@@ -36,7 +37,7 @@ import numpy as np
 import pandas as pd
 import torch
 
-from imitate.learn.bc import BCConfig
+from imitate.learn.bc import BCConfig, kept_step
 from imitate.learn.nets import make_policy
 from imitate.registry.authors import source_results
 from imitate.registry.paper import paper_cells
@@ -44,7 +45,7 @@ from imitate.registry.tasks import UnknownTaskError, get_task
 from imitate.report.reference import authors_runs, versus_authors
 from imitate.report.tables import markdown_table
 from imitate.sim.samplers import sampler_config
-from imitate.stages.demos import load_demos
+from imitate.stages.demos import Demos, dataset_file, load_demos
 from imitate.stages.imitation import train_and_evaluate_bc
 from imitate.store.runs import atomic_write_bytes, cpu_id, dataset_digest
 
@@ -80,6 +81,23 @@ def parse_variant(name: str) -> tuple[str, int | None]:
     )
 
 
+def cell_demos(root: Path, task_name: str, k: int) -> Demos:
+    """The cell's dataset, read once for all its variants and seeds (training never writes it).
+
+    Read again whenever the dataset file changes (its size or modification time).
+    """
+    try:
+        st = dataset_file(root, task_name).stat()
+    except OSError:  # no file: load_demos names the problem
+        return load_demos(root, get_task(task_name), k)
+    return _read_demos(root, task_name, k, (st.st_size, st.st_mtime_ns))
+
+
+@functools.lru_cache(maxsize=2)
+def _read_demos(root: Path, task_name: str, k: int, _stamp: tuple[int, int]) -> Demos:
+    return load_demos(root, get_task(task_name), k)
+
+
 def bc_run(root: Path, task_name: str, k: int, seed: int, variant: str) -> dict[str, Any]:
     """One BC run of ``variant``: its mean return, the step of the kept snapshot, its seed."""
     kind, n = parse_variant(variant)
@@ -87,7 +105,7 @@ def bc_run(root: Path, task_name: str, k: int, seed: int, variant: str) -> dict[
         return committed_run(root, task_name, k, seed)
     task = get_task(task_name)
     torch.set_num_threads(1)
-    demos = load_demos(root, task, k)
+    demos = cell_demos(root, task_name, k)
     cfg = BCConfig(steps=n if kind == "steps" else task.bc_steps, eval_every=task.bc_eval_every)
     torch.manual_seed(seed)  # the fresh policy's weights, as ``imitate run`` seeds them
     policy = make_policy(task.obs_dim, task.act_dim, task.discrete)
@@ -97,10 +115,9 @@ def bc_run(root: Path, task_name: str, k: int, seed: int, variant: str) -> dict[
     rows: list[dict[str, float]] = []
     _, ev = train_and_evaluate_bc(task, demos, seed, cfg, sampler_config(task, "gymnasium"),
                                   rows.append, policy)  # fmt: skip
-    kept = max(rows, key=lambda r: (r["val_score"], -r["step"]))  # train_bc keeps the first best
     return {"task": task_name, "trajectories": k, "algo": "bc", "causal_entropy": 0.0,
             "variant": variant, "seed": seed, "mean_return": float(np.mean(ev.returns)),
-            "kept_step": int(kept["step"])}  # fmt: skip
+            "kept_step": kept_step(rows)}  # fmt: skip
 
 
 def _run_dir(root: Path, task: str, k: int, seed: int) -> Path:
@@ -124,10 +141,9 @@ def committed_run(root: Path, task: str, k: int, seed: int) -> dict[str, Any]:
     if c is None:
         raise SystemExit(f"{_run_dir(root, task, k, seed)}: no finished run to read")
     prog = pd.read_csv(_run_dir(root, task, k, seed) / "progress.csv")
-    kept = int(prog.step[prog.val_score.idxmax()])  # the first best, as train_bc keeps it
     return {"task": task, "trajectories": k, "algo": "bc", "causal_entropy": 0.0,
             "variant": "committed", "seed": seed, "mean_return": c[0],
-            "kept_step": kept}  # fmt: skip
+            "kept_step": kept_step(prog.to_dict("records"))}  # fmt: skip
 
 
 def check(runs: pd.DataFrame, root: Path, here: str | None) -> str:

@@ -143,3 +143,27 @@ def test_an_interrupted_ablation_resumes_from_its_csv_and_retrains_runs_of_other
     assert runs.mean_return.iloc[0] == 123.0 and runs.mean_return.iloc[1] != 456.0
     kept = pd.read_csv(csv)
     assert len(kept) == 3 and (kept.task == "acrobot").any()  # another cell's row stays
+
+
+def test_a_cells_dataset_is_read_once_and_again_when_its_file_changes(
+    cartpole_results, monkeypatch
+):
+    import os
+
+    from imitate.stages.demos import dataset_file
+
+    reads = []
+    real = ablation.load_demos
+    monkeypatch.setattr(ablation, "load_demos", lambda *a: reads.append(a) or real(*a))
+    ablation._read_demos.cache_clear()
+    first = ablation.cell_demos(cartpole_results, "cartpole", 1)
+    assert ablation.cell_demos(cartpole_results, "cartpole", 1) is first and len(reads) == 1
+    path = dataset_file(cartpole_results, "cartpole")
+    st = path.stat()
+    os.utime(path, ns=(st.st_atime_ns, st.st_mtime_ns + 1_000_000))
+    try:
+        again = ablation.cell_demos(cartpole_results, "cartpole", 1)
+    finally:
+        os.utime(path, ns=(st.st_atime_ns, st.st_mtime_ns))
+    assert again is not first and len(reads) == 2
+    assert (again.obs == first.obs).all()

@@ -10,7 +10,7 @@ score is computed every ``eval_every`` steps and the best-scoring snapshot is ke
 from __future__ import annotations
 
 import copy
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -95,3 +95,18 @@ def train_bc(
             log({"step": step, "train_nll": train_nll, "val_score": score,
                  "best_val_score": best_score})  # fmt: skip
     return best
+
+
+def kept_step(rows: Iterable[Mapping[str, float]]) -> int:
+    """The step of the snapshot ``train_bc`` keeps, from its log rows (or ``progress.csv``'s).
+
+    The first row with the highest ``val_score``: ``train_bc`` replaces its snapshot only on a
+    strictly better score, so a later tie keeps the earlier one.
+    """
+    best: Mapping[str, float] | None = None
+    for row in rows:
+        if best is None or row["val_score"] > best["val_score"]:
+            best = row
+    if best is None:
+        raise ValueError("no validation rows: BC logged no step")
+    return int(best["step"])
