@@ -3,7 +3,9 @@
 The headline of Ho & Ermon (2016) is GAIL against BC at the smallest and the largest dataset
 size: BC needs much data, GAIL does not.  Per task and size, ours, the paper's, both scaled to
 the paper's random and expert returns (Table 1; 0 = random, 1 = expert), and whether ours lies
-in the paper's band.  ``imitate report`` writes it to ``verdict.md`` and, with ``--readme``,
+in the paper's band; beside it, the same cell on the authors' own experts' data where those have
+run (``--experts authors``), which tells a miss of our expert from a miss of our algorithm
+(docs/differences.md).  ``imitate report`` writes it to ``verdict.md`` and, with ``--readme``,
 into the README between the two marker lines, so that the first screen is generated, not typed.
 """
 
@@ -16,15 +18,43 @@ import pandas as pd
 START, END = "<!-- verdict: start (imitate report --readme) -->", "<!-- verdict: end -->"
 
 
-def verdict_table(t3: pd.DataFrame) -> pd.DataFrame:
-    """Per task: GAIL and BC at the smallest and largest size (λ = 0), ours beside the paper's."""
+AUTHORS_COLUMN = "on the authors' experts"
+
+
+def _on_authors(authors: pd.DataFrame | None, task: str, k: int, algo: str) -> str:
+    """The cell on the authors' experts' data: ``mean ± std [n], in band`` or ``**outside**``.
+
+    "—" where the authors published no expert for the task, "not run" where none has run.
+    """
+    from imitate.registry.authors import AUTHORS_EXPERTS
+    from imitate.report.tables import pm
+
+    if task not in AUTHORS_EXPERTS:
+        return "—"
+    if authors is None:
+        return "not run"
+    c = authors[(authors.task == task) & (authors.trajectories == k) & (authors.algo == algo)
+                & (authors.causal_entropy.astype(float) == 0.0)]  # fmt: skip
+    if not len(c) or not c.iloc[0].runs:
+        return "not run"
+    r = c.iloc[0]
+    where = "in band" if r.within_band else "**outside**"
+    return f"{pm(r['mean'], r['std'])} [{int(r.runs)}], {where}"
+
+
+def verdict_table(t3: pd.DataFrame, authors: pd.DataFrame | None = None) -> pd.DataFrame:
+    """Per task: GAIL and BC at the smallest and largest size (λ = 0), ours beside the paper's.
+
+    ``authors``: Table 3 on the authors' experts (the same frame as ``t3``, from
+    ``results/authors/``); when given, each cell's value there is a last column.
+    """
     from imitate.report.tables import pm
 
     rows = []
     for task in dict.fromkeys(t3.task):
         cells = t3[(t3.task == task) & (t3.causal_entropy.astype(float) == 0.0)]
         sizes = sorted(cells.trajectories.unique())
-        for k in (sizes[0], sizes[-1]) if sizes else ():
+        for k in dict.fromkeys((sizes[0], sizes[-1])) if sizes else ():  # one size: one row
             for algo in ("gail", "bc"):
                 c = cells[(cells.trajectories == k) & (cells.algo == algo)]
                 if c.empty:
@@ -38,16 +68,26 @@ def verdict_table(t3: pd.DataFrame) -> pd.DataFrame:
                     "scaled (ours / paper)": (f"{r.scaled:.2f} / {r.paper_scaled:.2f}" if ran
                                               else f"— / {r.paper_scaled:.2f}"),
                     "in band": ("yes" if r.within_band else "**no**") if ran else "—",
+                    **({AUTHORS_COLUMN: _on_authors(authors, task, int(k), algo)}
+                       if authors is not None else {}),
                 })  # fmt: skip
     return pd.DataFrame(rows)
 
 
-def verdict_summary(t3: pd.DataFrame) -> str:
-    """One line: how many Table 3 cells have runs, and how many of those are in the band."""
+def verdict_summary(t3: pd.DataFrame, authors: pd.DataFrame | None = None) -> str:
+    """How many Table 3 cells have runs and how many of those are in the band (and on theirs)."""
     ran = t3[t3.runs > 0]
     inside = int(ran.within_band.astype(bool).sum())
-    return (f"{len(ran)} of the paper's {len(t3)} Table 3 cells have runs; {inside} of them "
+    text = (f"{len(ran)} of the paper's {len(t3)} Table 3 cells have runs; {inside} of them "
             f"({100 * inside / max(len(ran), 1):.0f}%) lie in the paper's band.")  # fmt: skip
+    if authors is None:
+        return text
+    theirs = authors[authors.runs > 0]
+    t_in = int(theirs.within_band.astype(bool).sum())
+    cells = "cell has" if len(theirs) == 1 else "cells have"
+    return (f"{text} On the authors' experts' data (their published snapshots, datasets "
+            f"sampled by the paper's rule), {len(theirs)} {cells} runs; {t_in} of them "
+            f"({100 * t_in / max(len(theirs), 1):.0f}%) lie in the band.")  # fmt: skip
 
 
 BLOCKS = {"classic control": ("cartpole", "acrobot", "mountaincar"),

@@ -109,6 +109,15 @@ def _table_or_none(out: Path, name: str, df: pd.DataFrame, none: str) -> str:
     return none
 
 
+def _source_table3(results: Path, trees: dict[str, pd.DataFrame], tree: str) -> pd.DataFrame | None:
+    """Table 3 of one other expert source's current runs (scaled), or None if it has none."""
+    got = trees.get(tree)
+    runs = got[got.stale == ""] if got is not None else got
+    if runs is None or not len(runs):
+        return None
+    return with_scaled(table3(runs.reset_index(drop=True)), table1(results / tree))
+
+
 def write_report(results: Path, out: Path | None = None, root: str = "runs") -> dict[str, Any]:
     """Write every table (Markdown, CSV, LaTeX), every figure and ``README.md`` to ``out``."""
     out = out or results / "report"
@@ -127,7 +136,13 @@ def write_report(results: Path, out: Path | None = None, root: str = "runs") -> 
     md3r = write_table(out, "table3_reacher", table3_wide(t3[t3.task == "reacher"]))
     ent = entropy_test(runs)
     md_far = _table_or_none(out, "outside_band", outside_band_table(t3), "None.")
-    verdict = verdict_summary(t3) + "\n\n" + markdown_table(verdict_table(t3))
+    # the other expert sources' runs, read once: their own tables, and their seconds measure
+    # the code as ours do
+    trees = {tree: collect(results / tree, root).runs for tree in ("authors", "paper-recipe")
+             if (results / tree / root).is_dir()}  # fmt: skip
+    t3_authors = _source_table3(results, trees, "authors")
+    verdict = (verdict_summary(t3, t3_authors) + "\n\n"
+               + markdown_table(verdict_table(t3, t3_authors)))  # fmt: skip
     counts = markdown_table(band_counts(t3))
     atomic_write_bytes(out / "verdict.md", (verdict + "\n").encode())
     md_ent = write_table(out, "reacher_entropy_test", ent) if len(ent) else ""
@@ -148,10 +163,6 @@ def write_report(results: Path, out: Path | None = None, root: str = "runs") -> 
     figs += agg_figs
     cost = cost_table(results, runs)
     md_cost = write_table(out, "cost", cost)
-    # the other expert sources' runs, read once: their own tables, and their seconds measure
-    # the code as ours do
-    trees = {tree: collect(results / tree, root).runs for tree in ("authors", "paper-recipe")
-             if (results / tree / root).is_dir()}  # fmt: skip
     others = {label: trees[tree] for label, tree in (("authors'", "authors"),
               ("paper recipe", "paper-recipe")) if tree in trees}  # fmt: skip
     by_cpu = cost_by_cpu(runs, {k: v for k, v in others.items() if len(v)})
@@ -176,7 +187,10 @@ def write_report(results: Path, out: Path | None = None, root: str = "runs") -> 
         "## The verdict: the paper's headline, GAIL against BC at the end sizes",
         "",
         "Scaled as Table 3: (return - random) / (the paper's expert - the paper's random), ours "
-        "from our random policy, the paper's from its own (Table 1). [n]: runs.",
+        "from our random policy, the paper's from its own (Table 1). [n]: runs. 'On the "
+        "authors' experts': the same cell on datasets of the authors' own expert snapshots "
+        "(`--experts authors`; — where they published none). In band there and not here, the "
+        "miss is our expert's; outside on both, it lies in our algorithms or today's envs.",
         "",
         verdict,
         "",

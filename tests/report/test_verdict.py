@@ -64,3 +64,25 @@ def test_band_counts_per_block_and_algorithm():
     assert counts.loc["classic control", "BC"] == "0 / 1 / 2"  # one run, outside; one not run
     assert counts.loc["classic control", "GAIL"] == "3 / 3 / 3"
     assert counts.loc["Humanoid", "GAIL"] == "—"
+
+
+def test_each_cell_is_set_beside_its_run_on_the_authors_experts():
+    ours = _t3()
+    theirs = _t3().assign(runs=[7, 1, 0, 0, 0], mean=[80.0, 196.0, float("nan"), float("nan"),
+                                                      float("nan")],
+                          within_band=[True, True, False, False, False])  # fmt: skip
+    humanoid = ours.iloc[:1].assign(task="humanoid", trajectories=80)
+    v = verdict_table(pd.concat([ours, humanoid], ignore_index=True), theirs)
+    assert (v.task == "humanoid").sum() == 1  # one size: its smallest and largest, one row
+    col = v.set_index(["task", "k", "algo"])["on the authors' experts"]
+    assert col[("cartpole", 1, "BC")] == "80.00 ± 1.00 [7], in band"
+    assert col[("cartpole", 1, "GAIL")] == "196.00 ± 1.00 [1], in band"
+    assert col[("cartpole", 10, "GAIL")] == "not run"
+    assert col[("humanoid", 80, "BC")] == "—"  # the authors published no Humanoid expert
+    assert "on the authors' experts" not in verdict_table(ours).columns
+    outside = theirs.assign(within_band=False)
+    assert verdict_table(ours, outside).iloc[1]["on the authors' experts"].endswith("**outside**")
+    assert verdict_summary(ours, theirs).endswith(
+        "On the authors' experts' data (their published snapshots, datasets sampled by the "
+        "paper's rule), 2 cells have runs; 2 of them (100%) lie in the band."
+    )

@@ -412,6 +412,25 @@ def test_stale_runs_are_left_out_of_the_tables_and_counted(tmp_path):
     )
 
 
+def test_the_verdict_sets_each_cell_beside_its_run_on_the_authors_experts(tmp_path):
+    # GIVEN CartPole GAIL at k=1 on our expert and on the authors', and a stale run of theirs
+    _run(tmp_path, "cartpole", "gail", 1, 0, [150.0])
+    _run(tmp_path / "authors", "cartpole", "gail", 1, 0, [200.0])
+    _run(tmp_path / "authors", "cartpole", "gail", 1, 1, [10.0], version=1)
+    info = report.write_report(tmp_path)
+    # THEN the verdict (the README's block) carries their cell, its stale run left out
+    row = next(line for line in info["verdict"].splitlines() if "| cartpole | 1 | GAIL |" in line)
+    assert row.endswith("| 200.00 ± 0.00 [1], in band |")
+    assert "| not run |" in next(line for line in info["verdict"].splitlines()
+                                 if "| cartpole | 10 | GAIL |" in line)  # fmt: skip
+    assert "datasets sampled by the paper's rule), 1 cell has runs; 1 of them" in info["verdict"]
+    assert (tmp_path / "report/verdict.md").read_text().strip() == info["verdict"].strip()
+    # AND without an authors' tree there is no such column
+    plain = tmp_path / "plain"
+    _run(plain, "cartpole", "gail", 1, 0, [150.0])
+    assert "authors" not in report.write_report(plain)["verdict"]
+
+
 def test_ordering_study_sits_beside_the_default_cells(tmp_path):
     # GIVEN default Acrobot BC runs, two start-order runs under results/ordering and the
     # start-order dataset whose first trajectory returns -70, THEN the study's row shows both.
