@@ -18,6 +18,10 @@ two-sided, as in the report's tables against the authors).  Variants:
 - ``raw-obs``: the policy's standardiser is never fitted, so it stays the identity and the net
   sees the env's raw observations (the runs fit it to the expert observations, Ho's
   ``--obsnorm_mode expertdata``).
+- ``authors-obs``: the net sees the observation the authors' 2016 env gave, through the map
+  their imported expert reads it with (Acrobot-v0's two angles, where Acrobot-v1 gives their
+  cosines and sines; the other tasks' observations differ from theirs only by constant zeros,
+  so the variant is refused there).  ``authors-raw-obs``: that, with the standardiser unfitted.
 - ``steps=N``: N minibatch steps instead of the task's (validation at the task's interval and
   at the last step, as always).
 
@@ -39,7 +43,7 @@ import torch
 
 from imitate.learn.bc import BCConfig, kept_step
 from imitate.learn.nets import make_policy
-from imitate.registry.authors import source_results
+from imitate.registry.authors import AUTHORS_EXPERTS, source_results
 from imitate.registry.paper import paper_cells
 from imitate.registry.tasks import UnknownTaskError, get_task
 from imitate.report.reference import authors_runs, versus_authors
@@ -70,14 +74,16 @@ def parse_cells(text: str) -> list[tuple[str, int]]:
 
 
 def parse_variant(name: str) -> tuple[str, int | None]:
-    """``committed``, ``standard``, ``raw-obs`` or ``steps=N`` -> (kind, N or None)."""
-    if name in ("committed", "standard", "raw-obs"):
+    """A variant's name (``committed``, ``standard``, ``raw-obs``, ``authors-obs``,
+    ``authors-raw-obs`` or ``steps=N``) -> (kind, N or None)."""
+    if name in ("committed", "standard", "raw-obs", "authors-obs", "authors-raw-obs"):
         return name, None
     kind, _, n = name.partition("=")
     if kind == "steps" and n.isdigit() and int(n) > 0:
         return "steps", int(n)
     raise SystemExit(
-        f"--variants: unknown variant {name!r} (committed, standard, raw-obs or steps=N)"
+        f"--variants: unknown variant {name!r} (committed, standard, raw-obs, authors-obs, "
+        "authors-raw-obs or steps=N)"
     )
 
 
@@ -98,6 +104,23 @@ def _read_demos(root: Path, task_name: str, k: int, _stamp: tuple[int, int]) -> 
     return load_demos(root, get_task(task_name), k)
 
 
+def authors_obs_map(task: str, variant: str) -> str | None:
+    """The observation map of an ``authors-*`` variant on ``task`` (None for other variants).
+
+    The map the authors' imported expert reads today's observation through (Acrobot-v0's
+    angles).  Every other task's observation differs from theirs only by constant zeros, so
+    there the variant would be the standard one: refused, in one line.
+    """
+    if not parse_variant(variant)[0].startswith("authors-"):
+        return None
+    spec = AUTHORS_EXPERTS.get(task)
+    if spec is None or spec.obs_map is None:
+        raise SystemExit(f"--variants {variant}: {task}'s observation is already the "
+                         "authors' (bar constant zeros), or they published no expert; "
+                         "nothing to map")  # fmt: skip
+    return spec.obs_map
+
+
 def bc_run(root: Path, task_name: str, k: int, seed: int, variant: str) -> dict[str, Any]:
     """One BC run of ``variant``: its mean return, the step of the kept snapshot, its seed."""
     kind, n = parse_variant(variant)
@@ -108,8 +131,9 @@ def bc_run(root: Path, task_name: str, k: int, seed: int, variant: str) -> dict[
     demos = cell_demos(root, task_name, k)
     cfg = BCConfig(steps=n if kind == "steps" else task.bc_steps, eval_every=task.bc_eval_every)
     torch.manual_seed(seed)  # the fresh policy's weights, as ``imitate run`` seeds them
-    policy = make_policy(task.obs_dim, task.act_dim, task.discrete)
-    if kind == "raw-obs":
+    policy = make_policy(task.obs_dim, task.act_dim, task.discrete,
+                         obs_map=authors_obs_map(task_name, variant))  # fmt: skip
+    if kind.endswith("raw-obs"):
         # never fitted, the standardiser is the identity (learn.layers.Standardizer)
         policy.obsnorm.update = lambda x: None
     rows: list[dict[str, float]] = []
@@ -246,7 +270,8 @@ def main() -> None:
     cells = parse_cells(args.cells)
     variants = [v.strip() for v in args.variants.split(",") if v.strip()]
     for v in variants:
-        parse_variant(v)
+        for task, _ in cells:
+            authors_obs_map(task, v)  # also parses v
     root = source_results(args.results, args.experts)
     for task, _ in cells:
         if not (root / "data" / task).is_dir():

@@ -167,3 +167,38 @@ def test_a_cells_dataset_is_read_once_and_again_when_its_file_changes(
         os.utime(path, ns=(st.st_atime_ns, st.st_mtime_ns))
     assert again is not first and len(reads) == 2
     assert (again.obs == first.obs).all()
+
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def test_the_authors_observation_variant_trains_on_acrobot_v0s_angles(tmp_path, monkeypatch):
+    import shutil
+
+    src = REPO / "results/authors/data/acrobot/demos.npz"
+    if not src.exists():
+        pytest.skip("no committed authors' Acrobot dataset")
+    (tmp_path / "data/acrobot").mkdir(parents=True)
+    shutil.copy(src, tmp_path / "data/acrobot/demos.npz")
+    seen = []
+    real = imitation.train_and_evaluate_bc
+
+    def spy(task, demos, seed, cfg, sampling, log, policy=None):
+        seen.append((policy, demos))
+        return real(task, demos, seed, ablation.BCConfig(steps=11, eval_every=10), sampling, log,
+                    policy)  # fmt: skip
+
+    monkeypatch.setattr(ablation, "train_and_evaluate_bc", spy)
+    ablation.bc_run(tmp_path, "acrobot", 1, 0, "authors-obs")
+    ablation.bc_run(tmp_path, "acrobot", 1, 0, "authors-raw-obs")
+    (fitted, demos), (raw, _) = seen
+    assert fitted.obs_map.name == "acrobot-v0" and fitted.net[0].in_features == 4
+    angles = fitted.obs_map.numpy(demos.obs).astype("float64")
+    assert fitted.obsnorm.mean.numpy() == pytest.approx(angles.mean(0), rel=1e-9)
+    assert float(raw.obsnorm.count) == 0 and raw.obs_map.name == "acrobot-v0"
+    # a task whose observation is the authors' already: refused before anything runs
+    monkeypatch.setattr(sys, "argv", ["bc_ablation.py", "--results", str(tmp_path), "--experts",
+                                      "ours", "--cells", "cartpole:1",
+                                      "--variants", "authors-obs"])  # fmt: skip
+    with pytest.raises(SystemExit, match="cartpole's observation is already the authors'"):
+        ablation.main()

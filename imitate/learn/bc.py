@@ -73,7 +73,7 @@ def train_bc(
     log: Callable[[dict[str, float]], None],
 ) -> Policy:
     """Train ``policy`` on expert pairs; returns the best-validation snapshot (a copy)."""
-    policy.obsnorm.update(obs)  # obs-norm from the expert data, once (protocol §2)
+    policy.update_obsnorm(obs)  # obs-norm from the expert data, once (protocol §2)
     tr, va = split(len(obs), cfg.train_frac, rng)
     obs_t = torch.as_tensor(obs, dtype=torch.float32)
     acts_t = torch.as_tensor(acts, dtype=torch.long if policy.discrete else torch.float32)

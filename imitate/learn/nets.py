@@ -61,6 +61,16 @@ class _Trunk(nn.Module):
         """The MLP's input: the (mapped) observation, standardised."""
         return self.obsnorm(obs if self.obs_map is None else self.obs_map(obs))
 
+    def update_obsnorm(self, obs: np.ndarray) -> None:
+        """Fold observations ``(B, obs_dim)`` into the standardiser, mapped as ``features`` maps.
+
+        Without an ``obs_map`` this is ``obsnorm.update(obs)``; with one, the standardiser
+        sees what the net sees (an imported Acrobot expert's angles, not today's cos and sin).
+        """
+        if self.obs_map is not None:
+            obs = self.obs_map.numpy(np.asarray(obs, np.float32))
+        self.obsnorm.update(obs)
+
 
 class GaussianPolicy(_Trunk):
     """Diagonal Gaussian; mean from the MLP, state-independent log-std (``rl.py:104-166``)."""

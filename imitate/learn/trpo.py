@@ -231,7 +231,7 @@ def train(
     if state.iteration == 0 and policy.obsnorm.count.item() == 0:
         # Experts: an extra batch only to initialise the obs-norm (protocol §8).
         init = sampler.sample(policy.actor(), seed=(seed, 0), min_steps=cfg.batch_size)
-        policy.obsnorm.update(init.obs)
+        policy.update_obsnorm(init.obs)
         state.env_steps += init.num_steps
     while state.iteration < cfg.iterations:
         it = state.iteration
@@ -250,7 +250,7 @@ def train(
         adv = (adv - adv.mean()) / (adv.std() + 1e-8)  # standardised (rl.py:340)
         row: dict[str, float] = {"iter": it}
         row.update(trpo_step(policy, batch, adv, cfg, rng))
-        policy.obsnorm.update(batch.obs)
+        policy.update_obsnorm(batch.obs)
         row.update(cost.update(batch, rng))
         new_rewards = cost.reward(batch)  # V's targets omit the entropy bonus (protocol §2)
         _, targets = advantages_and_targets(batch, new_rewards, values, last, cfg)

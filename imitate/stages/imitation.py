@@ -144,7 +144,7 @@ def run(
         return _run_bc(out, task, demos, seed, config, bc, sampling, force, board)
     cfg = imitation_config(task, iterations, batch_size, causal_entropy, overrides)
     policy = make_policy(task.obs_dim, task.act_dim, task.discrete, cfg.hidden, cfg.nonlin)
-    policy.obsnorm.update(demos.obs)  # --obsnorm_mode expertdata (protocol §2)
+    policy.update_obsnorm(demos.obs)  # --obsnorm_mode expertdata (protocol §2)
     if algo == "gail":  # its discriminator's settings, recorded whole
         config["gail"] = to_dict(GAILConfig())
     try:
