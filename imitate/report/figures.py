@@ -63,12 +63,8 @@ def figures(runs: pd.DataFrame, t1: pd.DataFrame, t3: pd.DataFrame, results: Pat
     matplotlib.rcParams["axes.unicode_minus"] = False
     out.mkdir(parents=True, exist_ok=True)
     scale = table3_scale(t1)
-    written: list[Path] = []
-    colors = {a: color(a) for a in [*BUILTIN, *sorted(set(runs.algo) - set(BUILTIN))]}
-    for name, group in (("figure1a", CLASSIC), ("figure1b", LOCOMOTION)):
-        # Figure 1 in the paper's split: (a) classic control, (b) MuJoCo locomotion
-        tasks = [t for t in group if t in scale and (runs.task == t).any()]
-        written += _scaled_panels(runs, t3, scale, tasks, colors, out, name, plt)
+    colors = _colors(runs)
+    written = _figure1(runs, t3, scale, colors, out, "figure1", "solid: ours, x: paper", plt)
     reacher = runs[runs.task == "reacher"]
     if len(reacher) and "reacher" in scale:  # Reacher's causal-entropy study
         fig, ax = plt.subplots(figsize=(4, 3))
@@ -91,6 +87,41 @@ def figures(runs: pd.DataFrame, t1: pd.DataFrame, t3: pd.DataFrame, results: Pat
     return written
 
 
+def _colors(runs: pd.DataFrame) -> dict[str, str]:
+    """Each algorithm's line colour: the built-in four, then plug-ins by name."""
+    return {a: color(a) for a in [*BUILTIN, *sorted(set(runs.algo) - set(BUILTIN))]}
+
+
+def _figure1(runs: pd.DataFrame, t3: pd.DataFrame, scale: dict[str, tuple[float, float]],
+             colors: dict[str, str], out: Path, prefix: str, legend: str,
+             plt: Any) -> list[Path]:  # fmt: skip
+    """``PREFIXa`` (classic control) and ``PREFIXb`` (MuJoCo locomotion), the paper's split."""
+    written: list[Path] = []
+    for part, group in (("a", CLASSIC), ("b", LOCOMOTION)):
+        tasks = [t for t in group if t in scale and (runs.task == t).any()]
+        written += _scaled_panels(runs, t3, scale, tasks, colors, out, prefix + part, plt, legend)
+    return written
+
+
+def source_figure1(runs: pd.DataFrame, t1: pd.DataFrame, t3: pd.DataFrame, out: Path,
+                   prefix: str, label: str) -> list[Path]:  # fmt: skip
+    """Figure 1 of another expert source's runs (``PREFIXa``, ``PREFIXb``), the paper's x beside.
+
+    ``runs``, ``t1`` and ``t3`` are that source's (``results/authors/``'s, say), so every point
+    is on its own Table 1's scale, which is Table 3's: (return - our random) / (the paper's
+    expert - the paper's random).  ``label`` names the solid lines in the legend.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    matplotlib.rcParams["axes.unicode_minus"] = False
+    out.mkdir(parents=True, exist_ok=True)
+    return _figure1(runs, t3, table3_scale(t1), _colors(runs), out, prefix,
+                    f"solid: {label}, x: paper", plt)  # fmt: skip
+
+
 def budget_figure_files(
     curves: pd.DataFrame, bounds: dict[str, tuple[float, float]], out: Path
 ) -> list[Path]:
@@ -110,7 +141,7 @@ def budget_figure_files(
 
 def _scaled_panels(runs: pd.DataFrame, t3: pd.DataFrame, scale: dict[str, tuple[float, float]],
                    tasks: list[str], colors: dict[str, str], out: Path, name: str,
-                   plt: Any) -> list[Path]:  # fmt: skip
+                   plt: Any, legend: str) -> list[Path]:  # fmt: skip
     """Scaled return against dataset size, a panel per task; points carry their run counts."""
     if not tasks:
         return []
@@ -138,7 +169,7 @@ def _scaled_panels(runs: pd.DataFrame, t3: pd.DataFrame, scale: dict[str, tuple[
         ax.set(title=task, xlabel="expert trajectories", ylim=(min(-0.2, low - 0.1), 1.2))
         low = -0.2
     axes[0][0].set_ylabel("scaled as Table 3 (0 random, 1 the paper's expert)")
-    axes[0][0].legend(fontsize=7, title="solid: ours, x: paper", title_fontsize=7)
+    axes[0][0].legend(fontsize=7, title=legend, title_fontsize=7)
     written = save_figure(fig, out, name)
     plt.close(fig)
     return written

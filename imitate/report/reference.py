@@ -257,6 +257,7 @@ def authors_sections(results: Path, t3_ours: pd.DataFrame, ours_runs: pd.DataFra
     ``trees``: the runs of each other expert source read (``collect``), by its folder name.
     """
     from imitate.registry.paper import paper_cells, with_scaled
+    from imitate.report.figures import source_figure1
     from imitate.report.study import entropy_test
     from imitate.report.tables import table1, table3, write_table
 
@@ -281,10 +282,14 @@ def authors_sections(results: Path, t3_ours: pd.DataFrame, ours_runs: pd.DataFra
         got = trees.get(tree)
         runs = got[got.stale == ""].reset_index(drop=True) if got is not None else []
         if len(runs):
-            t3 = with_scaled(table3(runs), table1(results / tree))
+            t1 = table1(results / tree)
+            t3 = with_scaled(table3(runs), t1)
             table = authors_experts_table(t3, t3_ours, source, every_gail=tree == "authors")
             md = write_table(out, name, table)
-            lines += [f"## {heading}", "", text, "", md, ""]
+            figs = source_figure1(runs, t1, t3, out, f"figure1_{tree.replace('-', '_')}_",
+                                  f"ours on the {source}' data")  # fmt: skip
+            pngs = [f"![{p.stem}]({p.name})" for p in figs if p.suffix == ".png"]
+            lines += [f"## {heading}", "", text, "", md, "", *pngs, ""]
             if tree == "authors":
                 lines += [favoured_source(table, source), ""]
                 theirs_data = runs

@@ -177,6 +177,11 @@ def test_runs_on_the_authors_experts_are_tested_against_the_authors_runs_too(tmp
     assert (here["runs (ours)"], here["ours"], here["p (Mann-Whitney)"]) == (3, 200.0, 1.0)
     assert here["verdict"] == "no evidence of a difference"  # so the expert explains it
     assert "The same test for our runs on the authors' own experts" in text
+    # Figure 1 of the runs on their experts, under its table (CartPole: the classic part)
+    assert (out / "figure1_authors_a.png").is_file() and not (
+        out / "figure1_authors_b.png"
+    ).exists()
+    assert "![figure1_authors_a](figure1_authors_a.png)" in text
     # no runs on their experts: no such table
     for f in out.glob("versus_authors_same_experts.*"):
         f.unlink()
