@@ -119,7 +119,7 @@ def source_figure1(runs: pd.DataFrame, t1: pd.DataFrame, t3: pd.DataFrame, out: 
     matplotlib.rcParams["axes.unicode_minus"] = False
     out.mkdir(parents=True, exist_ok=True)
     return _figure1(runs, t3, table3_scale(t1), _colors(runs), out, prefix,
-                    f"solid: {label}, x: paper", plt)  # fmt: skip
+                    f"solid: {label}\nx: paper", plt)  # fmt: skip
 
 
 def budget_figure_files(

@@ -287,7 +287,7 @@ def authors_sections(results: Path, t3_ours: pd.DataFrame, ours_runs: pd.DataFra
             table = authors_experts_table(t3, t3_ours, source, every_gail=tree == "authors")
             md = write_table(out, name, table)
             figs = source_figure1(runs, t1, t3, out, f"figure1_{tree.replace('-', '_')}_",
-                                  f"ours on the {source}' data")  # fmt: skip
+                                  f"on the {source}")  # fmt: skip
             pngs = [f"![{p.stem}]({p.name})" for p in figs if p.suffix == ".png"]
             lines += [f"## {heading}", "", text, "", md, "", *pngs, ""]
             if tree == "authors":
