@@ -250,16 +250,34 @@ def favoured_source(table: pd.DataFrame, source: str = "authors' experts") -> st
     return f"{text} FEM and GTAL at k=11 and 18 run on the source with more: {verdict}."
 
 
+def source_tables(results: Path, trees: dict[str, pd.DataFrame], tree: str
+                  ) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame] | None:  # fmt: skip
+    """One other expert source's current runs (stale ones left out), Table 1 and scaled Table 3.
+
+    ``trees``: each source's runs as ``collect`` read them, by folder name; None if ``tree``
+    has no current run.
+    """
+    from imitate.registry.paper import with_scaled
+    from imitate.report.tables import table1, table3
+
+    got = trees.get(tree)
+    runs = got[got.stale == ""].reset_index(drop=True) if got is not None else None
+    if runs is None or not len(runs):
+        return None
+    t1 = table1(results / tree)
+    return runs, t1, with_scaled(table3(runs), t1)
+
+
 def authors_sections(results: Path, t3_ours: pd.DataFrame, ours_runs: pd.DataFrame, out: Path,
                      trees: dict[str, pd.DataFrame]) -> list[str]:  # fmt: skip
     """The report's Markdown on the authors' experts and raw results (files beside it).
 
     ``trees``: the runs of each other expert source read (``collect``), by its folder name.
     """
-    from imitate.registry.paper import paper_cells, with_scaled
+    from imitate.registry.paper import paper_cells
     from imitate.report.figures import source_figure1
     from imitate.report.study import entropy_test
-    from imitate.report.tables import table1, table3, write_table
+    from imitate.report.tables import write_table
 
     lines: list[str] = []
     theirs_data = pd.DataFrame()  # our runs on the authors' experts, for the reference below
@@ -279,11 +297,9 @@ def authors_sections(results: Path, t3_ours: pd.DataFrame, ours_runs: pd.DataFra
          "registry's experts and the paper. [n] is the number of runs."),
     )  # fmt: skip
     for tree, source, name, heading, text in sources:
-        got = trees.get(tree)
-        runs = got[got.stale == ""].reset_index(drop=True) if got is not None else []
-        if len(runs):
-            t1 = table1(results / tree)
-            t3 = with_scaled(table3(runs), t1)
+        got = source_tables(results, trees, tree)
+        if got is not None:
+            runs, t1, t3 = got
             table = authors_experts_table(t3, t3_ours, source, every_gail=tree == "authors")
             md = write_table(out, name, table)
             figs = source_figure1(runs, t1, t3, out, f"figure1_{tree.replace('-', '_')}_",

@@ -21,7 +21,7 @@ START, END = "<!-- verdict: start (imitate report --readme) -->", "<!-- verdict:
 AUTHORS_COLUMN = "on the authors' experts"
 
 
-def _on_authors(authors: pd.DataFrame | None, task: str, k: int, algo: str) -> str:
+def _on_authors(authors: pd.DataFrame, task: str, k: int, algo: str) -> str:
     """The cell on the authors' experts' data: ``mean ± std [n], in band`` or ``**outside**``.
 
     "—" where the authors published no expert for the task, "not run" where none has run.
@@ -31,8 +31,6 @@ def _on_authors(authors: pd.DataFrame | None, task: str, k: int, algo: str) -> s
 
     if task not in AUTHORS_EXPERTS:
         return "—"
-    if authors is None:
-        return "not run"
     c = authors[(authors.task == task) & (authors.trajectories == k) & (authors.algo == algo)
                 & (authors.causal_entropy.astype(float) == 0.0)]  # fmt: skip
     if not len(c) or not c.iloc[0].runs:

@@ -30,7 +30,7 @@ from imitate.report.components import components_sections
 from imitate.report.curves import budget_curves, budget_table
 from imitate.report.dataset_draws import draws_sections
 from imitate.report.figures import budget_figure_files, figures, save_figure
-from imitate.report.reference import authors_sections
+from imitate.report.reference import authors_sections, source_tables
 from imitate.report.study import ORDERING_ROOT, entropy_test, ordering_study
 from imitate.report.tables import (
     Collected,
@@ -109,15 +109,6 @@ def _table_or_none(out: Path, name: str, df: pd.DataFrame, none: str) -> str:
     return none
 
 
-def _source_table3(results: Path, trees: dict[str, pd.DataFrame], tree: str) -> pd.DataFrame | None:
-    """Table 3 of one other expert source's current runs (scaled), or None if it has none."""
-    got = trees.get(tree)
-    runs = got[got.stale == ""] if got is not None else got
-    if runs is None or not len(runs):
-        return None
-    return with_scaled(table3(runs.reset_index(drop=True)), table1(results / tree))
-
-
 def write_report(results: Path, out: Path | None = None, root: str = "runs") -> dict[str, Any]:
     """Write every table (Markdown, CSV, LaTeX), every figure and ``README.md`` to ``out``."""
     out = out or results / "report"
@@ -140,7 +131,8 @@ def write_report(results: Path, out: Path | None = None, root: str = "runs") -> 
     # the code as ours do
     trees = {tree: collect(results / tree, root).runs for tree in ("authors", "paper-recipe")
              if (results / tree / root).is_dir()}  # fmt: skip
-    t3_authors = _source_table3(results, trees, "authors")
+    authors = source_tables(results, trees, "authors")
+    t3_authors = authors[2] if authors is not None else None
     verdict = (verdict_summary(t3, t3_authors) + "\n\n"
                + markdown_table(verdict_table(t3, t3_authors)))  # fmt: skip
     counts = markdown_table(band_counts(t3))
