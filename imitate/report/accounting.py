@@ -145,6 +145,52 @@ def _expert_cost(d: Path) -> tuple[float, float] | None:
         return None
 
 
+def _config_and_progress(d: Path) -> tuple[dict[str, Any], pd.DataFrame]:
+    """A run's ``config.json`` and ``progress.csv``, each empty where it cannot be read.
+
+    A run in flight is being written to: an unreadable file still lists its checkpoint.
+    """
+    try:
+        cfg = json.loads((d / "config.json").read_text())
+    except (OSError, ValueError):
+        cfg = {}
+    try:
+        prog = pd.read_csv(d / "progress.csv")
+    except (OSError, ValueError, pd.errors.EmptyDataError):
+        prog = pd.DataFrame()
+    return cfg, prog
+
+
+def in_flight_cells(results: Path, root: str = "runs") -> dict[tuple[str, str, int], str]:
+    """Per Table 3 cell (λ = 0) with imitation runs in flight: ``(task, algo, k) -> text``.
+
+    The text names how many runs are in flight, the furthest one's iterations done of its
+    budget and its last budget-curve score (a few deterministic episodes, not Table 3's 50),
+    for the verdict to say of a cell with no finished run that one is on its way.
+    """
+    runs: dict[tuple[str, str, int], list[tuple[int, str]]] = {}
+    for ckpt in unfinished_checkpoints(results, root):
+        cfg, prog = _config_and_progress(ckpt.parent)
+        if cfg.get("causal_entropy") or not {"task", "algo", "trajectories"} <= set(cfg):
+            continue
+        last = prog["budget_eval_mean"].dropna() if "budget_eval_mean" in prog else []
+        episodes = cfg.get("budget_eval", {}).get("episodes")
+        over = f" ({episodes} episodes)" if episodes else ""
+        score = f", last budget-curve score {float(last.iloc[-1]):.2f}{over}" if len(last) else ""
+        budget = cfg.get("trpo", {}).get("iterations", "?")
+        key = (str(cfg["task"]), str(cfg["algo"]), int(cfg["trajectories"]))
+        runs.setdefault(key, []).append((len(prog), f"{len(prog)} of {budget} iterations{score}"))
+    out = {}
+    for key, each in runs.items():
+        text = max(each, key=lambda r: r[0])[1]  # the furthest; the first of equals
+        out[key] = (
+            f"in flight: {text}"
+            if len(each) == 1
+            else f"{len(each)} in flight, the furthest {text}"
+        )
+    return out
+
+
 def in_flight_table(results: Path, root: str = "runs") -> pd.DataFrame:
     """Every imitation run and expert stopped with a checkpoint and no ``eval.json`` yet.
 
@@ -157,15 +203,7 @@ def in_flight_table(results: Path, root: str = "runs") -> pd.DataFrame:
                if not (c.parent / "eval.json").exists()]  # fmt: skip
     for ckpt in [*experts, *unfinished_checkpoints(results, root)]:
         d = ckpt.parent
-        # A run in flight is being written to: an unreadable file still lists the checkpoint.
-        try:
-            cfg = json.loads((d / "config.json").read_text())
-        except (OSError, ValueError):
-            cfg = {}
-        try:
-            prog = pd.read_csv(d / "progress.csv")
-        except (OSError, ValueError, pd.errors.EmptyDataError):
-            prog = pd.DataFrame()
+        cfg, prog = _config_and_progress(d)
         expert = ckpt in experts
         col = "return_mean" if expert else "budget_eval_mean"
         last = prog[col].dropna() if col in prog else pd.Series(dtype=float)

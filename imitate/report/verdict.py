@@ -21,10 +21,22 @@ START, END = "<!-- verdict: start (imitate report --readme) -->", "<!-- verdict:
 AUTHORS_COLUMN = "on the authors' experts"
 
 
-def _on_authors(authors: pd.DataFrame, task: str, k: int, algo: str) -> str:
+Flights = dict[tuple[str, str, int], str]
+"""``accounting.in_flight_cells``: per (task, algo, k), what of the cell is in flight."""
+
+
+def _not_run(flights: Flights | None, task: str, algo: str, k: int) -> str:
+    """The text of a cell with no finished run: "not run", and what of it is in flight."""
+    now = (flights or {}).get((task, algo, k))
+    return f"not run; {now}" if now else "not run"
+
+
+def _on_authors(authors: pd.DataFrame, task: str, k: int, algo: str,
+                flights: Flights | None = None) -> str:  # fmt: skip
     """The cell on the authors' experts' data: ``mean ± std [n], in band`` or ``**outside**``.
 
-    "—" where the authors published no expert for the task, "not run" where none has run.
+    "—" where the authors published no expert for the task, "not run" where none has run
+    (with what is in flight, from ``flights``).
     """
     from imitate.registry.authors import AUTHORS_EXPERTS
     from imitate.report.tables import pm
@@ -34,17 +46,21 @@ def _on_authors(authors: pd.DataFrame, task: str, k: int, algo: str) -> str:
     c = authors[(authors.task == task) & (authors.trajectories == k) & (authors.algo == algo)
                 & (authors.causal_entropy.astype(float) == 0.0)]  # fmt: skip
     if not len(c) or not c.iloc[0].runs:
-        return "not run"
+        return _not_run(flights, task, algo, k)
     r = c.iloc[0]
     where = "in band" if r.within_band else "**outside**"
     return f"{pm(r['mean'], r['std'])} [{int(r.runs)}], {where}"
 
 
-def verdict_table(t3: pd.DataFrame, authors: pd.DataFrame | None = None) -> pd.DataFrame:
+def verdict_table(t3: pd.DataFrame, authors: pd.DataFrame | None = None,
+                  flights: Flights | None = None,
+                  authors_flights: Flights | None = None) -> pd.DataFrame:  # fmt: skip
     """Per task: GAIL and BC at the smallest and largest size (λ = 0), ours beside the paper's.
 
     ``authors``: Table 3 on the authors' experts (the same frame as ``t3``, from
     ``results/authors/``); when given, each cell's value there is a last column.
+    ``flights`` / ``authors_flights``: the runs in flight of each source; a cell with no
+    finished run says how far its furthest one has come (never a value of Table 3).
     """
     from imitate.report.tables import pm
 
@@ -61,12 +77,13 @@ def verdict_table(t3: pd.DataFrame, authors: pd.DataFrame | None = None) -> pd.D
                 ran = r.runs > 0
                 rows.append({
                     "task": task, "k": int(k), "algo": algo.upper() if algo == "bc" else "GAIL",
-                    "ours": f"{pm(r['mean'], r['std'])} [{int(r.runs)}]" if ran else "not run",
+                    "ours": (f"{pm(r['mean'], r['std'])} [{int(r.runs)}]" if ran
+                             else _not_run(flights, task, algo, int(k))),
                     "paper": pm(r.paper_mean, r.paper_std),
                     "scaled (ours / paper)": (f"{r.scaled:.2f} / {r.paper_scaled:.2f}" if ran
                                               else f"— / {r.paper_scaled:.2f}"),
                     "in band": ("yes" if r.within_band else "**no**") if ran else "—",
-                    **({AUTHORS_COLUMN: _on_authors(authors, task, int(k), algo)}
+                    **({AUTHORS_COLUMN: _on_authors(authors, task, int(k), algo, authors_flights)}
                        if authors is not None else {}),
                 })  # fmt: skip
     return pd.DataFrame(rows)

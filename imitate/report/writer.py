@@ -24,7 +24,13 @@ from imitate.registry.paper import (
 )
 from imitate.registry.tasks import TASKS
 from imitate.report import aggregate
-from imitate.report.accounting import cost_by_cpu, cost_table, in_flight_table, sweeps_table
+from imitate.report.accounting import (
+    cost_by_cpu,
+    cost_table,
+    in_flight_cells,
+    in_flight_table,
+    sweeps_table,
+)
 from imitate.report.bands import outside_band_table
 from imitate.report.components import components_sections
 from imitate.report.curves import budget_curves, budget_table
@@ -133,8 +139,12 @@ def write_report(results: Path, out: Path | None = None, root: str = "runs") -> 
              if (results / tree / root).is_dir()}  # fmt: skip
     authors = source_tables(results, trees, "authors")
     t3_authors = authors[2] if authors is not None else None
+    flights = (
+        in_flight_cells(results, root),
+        in_flight_cells(results / "authors", root) if authors is not None else None,
+    )
     verdict = (verdict_summary(t3, t3_authors) + "\n\n"
-               + markdown_table(verdict_table(t3, t3_authors)))  # fmt: skip
+               + markdown_table(verdict_table(t3, t3_authors, *flights)))  # fmt: skip
     counts = markdown_table(band_counts(t3))
     atomic_write_bytes(out / "verdict.md", (verdict + "\n").encode())
     md_ent = write_table(out, "reacher_entropy_test", ent) if len(ent) else ""
@@ -182,7 +192,9 @@ def write_report(results: Path, out: Path | None = None, root: str = "runs") -> 
         "from our random policy, the paper's from its own (Table 1). [n]: runs. 'On the "
         "authors' experts': the same cell on datasets of the authors' own expert snapshots "
         "(`--experts authors`; — where they published none). In band there and not here, the "
-        "miss is our expert's; outside on both, it lies in our algorithms or today's envs.",
+        "miss is our expert's; outside on both, it lies in our algorithms or today's envs. "
+        "A cell with no finished run names its runs in flight: iterations done and the last "
+        "budget-curve score (a few episodes; not a value of Table 3).",
         "",
         verdict,
         "",

@@ -86,3 +86,21 @@ def test_each_cell_is_set_beside_its_run_on_the_authors_experts():
         "On the authors' experts' data (their published snapshots, datasets sampled by the "
         "paper's rule), 2 cells have runs; 2 of them (100%) lie in the band."
     )
+
+
+def test_a_cell_with_no_finished_run_says_what_of_it_is_in_flight():
+    flights = {("cartpole", "bc", 10): "in flight: 3 of 10 iterations"}
+    theirs = _t3().assign(runs=0, within_band=False)
+    v = verdict_table(
+        _t3(),
+        theirs,
+        flights,
+        {("cartpole", "gail", 10): "2 in flight, the furthest 5 of 300 iterations"},
+    )
+    cell = v.set_index(["k", "algo"])
+    assert cell.loc[(10, "BC"), "ours"] == "not run; in flight: 3 of 10 iterations"
+    assert cell.loc[(10, "BC"), "in band"] == "—"  # in flight is never a value of Table 3
+    assert cell.loc[(1, "BC"), "ours"] == "150.00 ± 1.00 [7]"  # ran: what flies is not said
+    their = cell["on the authors' experts"]
+    assert their[(10, "GAIL")] == "not run; 2 in flight, the furthest 5 of 300 iterations"
+    assert their[(10, "BC")] == "not run"

@@ -178,6 +178,11 @@ def test_write_report_tables_figures_readme(tmp_path):
     readme = (out / "README.md").read_text()
     assert "155.00 ± 5.00 (n=2) [2/7 runs]" in readme and "not run" in readme
     assert "GAIL k=25 seed 0" in readme.split("## In flight")[1]
+    # the verdict's cell with no finished run says that one is on its way, and how far
+    hopper25 = [r for r in (out / "verdict.md").read_text().splitlines()
+                if r.startswith("| hopper | 25 | GAIL |")]  # fmt: skip
+    assert hopper25 and ("| not run; in flight: 3 of 10 iterations, last budget-curve score "
+                         "1234.50 |") in hopper25[0]  # fmt: skip
     if (out / "aggregate.md").exists():  # rliable installed: it names the resamples (conftest)
         assert "stratified bootstrap, 200 resamples." in (out / "aggregate.md").read_text()
     # once it has finished, a new report no longer lists it (nor keeps the old table)
@@ -186,6 +191,7 @@ def test_write_report_tables_figures_readme(tmp_path):
     report.write_report(tmp_path)
     assert not (out / "in_flight.csv").exists()
     assert "Nothing in flight." in (out / "README.md").read_text()
+    assert "| hopper | 25 | GAIL | not run |" in (out / "verdict.md").read_text()
     assert "imitate report" in readme
     reacher = (out / "table3_reacher.md").read_text()
     assert "-10.00 ± 0.00 (n=1; ± over 1 rollout) [1/7 runs]" in reacher and "-11.00" in reacher

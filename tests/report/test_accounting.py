@@ -1,0 +1,31 @@
+"""Compute accounting: what is in flight, per Table 3 cell."""
+
+import json
+
+from imitate.report.accounting import in_flight_cells
+
+
+def test_in_flight_cells_name_the_furthest_run_of_each_cell(tmp_path):
+    def run(algo, k, seed, rows, lam=0.0, finished=False):
+        d = tmp_path / "runs" / "humanoid" / algo / f"trajs-{k}" / f"seed-{seed}"
+        d.mkdir(parents=True)
+        cfg = {"task": "humanoid", "algo": algo, "trajectories": k, "seed": seed,
+               "causal_entropy": lam, "trpo": {"iterations": 1501},
+               "budget_eval": {"every": 25, "episodes": 10}}  # fmt: skip
+        (d / "config.json").write_text(json.dumps(cfg))
+        lines = ["iter,budget_eval_mean"] + [f"{i},{v}" for i, v in enumerate(rows)]
+        (d / "progress.csv").write_text("\n".join(lines) + "\n")
+        (d / "checkpoint.pt").write_bytes(b"ckpt")
+        if finished:
+            (d / "eval.json").write_text("{}")
+
+    run("gail", 80, 0, ["nan", 100.0, "nan", 8868.444])
+    run("gail", 80, 1, ["nan", 5.0])
+    run("gail", 160, 0, ["nan"])
+    run("gail", 240, 0, ["nan", 1.0], lam=0.01)  # a λ study's run: not a verdict cell
+    run("bc", 80, 0, ["nan"] * 9, finished=True)  # finished: not in flight
+    assert in_flight_cells(tmp_path) == {
+        ("humanoid", "gail", 80): "2 in flight, the furthest 4 of 1501 iterations, last "
+        "budget-curve score 8868.44 (10 episodes)",
+        ("humanoid", "gail", 160): "in flight: 1 of 1501 iterations",
+    }
