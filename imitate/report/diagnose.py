@@ -23,6 +23,7 @@ from imitate.registry.algorithms import display
 from imitate.registry.tasks import ALGO_VERSIONS, Task, get_task
 from imitate.report.dataset_draws import bc_draws_lines
 from imitate.report.tables import expert_gain
+from imitate.report.versus import versus_text
 from imitate.stages.draws import dataset_returns
 from imitate.stages.imitation import run_dir
 from imitate.store.lineage import describe
@@ -220,8 +221,9 @@ def _on_other_experts(
                      f"{'s' * (len(means) != 1)} ({root}): "
                      f"{'in band' if theirs_in else 'OUTSIDE the band'}, "
                      f"{theirs - row['mean']:+.2f}; "
-                     f"verdict: {expert_verdict(theirs_in, ours_in)}"
-                     f"{among}")  # fmt: skip
+                     f"verdict: {expert_verdict(theirs_in, ours_in)}{among}"
+                     + (f"; its runs {vs}" if (vs := versus_text(means, task, algo, k, lam))
+                        else ""))  # fmt: skip
     return lines
 
 
@@ -306,7 +308,9 @@ def diagnose(results: Path, task: Task, algo: str, k: int, lam: float = 0.0,
         else "- ours: no finished run of the current code and dataset",
     )
     if means:
-        lines[3:3] = _on_other_experts(results, task.name, algo, k, lam, float(np.mean(means)))
+        vs = versus_text(means, task.name, algo, k, lam)
+        lines[3:3] = ([f"- ours {vs}"] if vs else []) + _on_other_experts(
+            results, task.name, algo, k, lam, float(np.mean(means)))  # fmt: skip
     if algo == "bc":
         lines += bc_draws_lines(results, task.name, k, bc)
     return "\n".join(lines)

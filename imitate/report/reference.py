@@ -2,20 +2,14 @@
 
 ``ho2016/results/{classic,entreg,humanoid}_results.h5`` hold, per run, all 53 evaluation
 returns (``ho2016/README.md``); the mean of the per-run means and their population std are the
-appendix's Table 3 to the printed digits, which ``reference_check`` shows.  ``versus_authors``
-compares our runs of a cell with theirs run by run: a two-sided Welch t-test and a
-Mann-Whitney U test of the per-run means.  The verdict is Mann-Whitney's: per-run means of
-these tasks are bounded and often tied at the task's ceiling (CartPole's 200), where a t-test's
-normality does not hold and its p is undefined for two constant samples; the rank test needs
-neither.  With few runs it is weak (one run of ours against seven of theirs never gives
-p < .05), so the band stays the first test and the p-value says whether a miss is evidence.
+appendix's Table 3 to the printed digits, which ``reference_check`` shows; ``versus`` tests our
+runs of a cell against theirs.
 """
 
 from __future__ import annotations
 
 import io
 import pickle
-import warnings
 from functools import cache
 from pathlib import Path
 from typing import Any
@@ -25,6 +19,7 @@ import pandas as pd
 
 from imitate.registry.authors import ho2016_file
 from imitate.report.components import LOCOMOTION
+from imitate.report.versus import KEYS, fmt_pvalues, versus_authors
 
 RESULT_FILES = ("classic", "entreg", "humanoid")
 # The authors' algorithm names (ho2016/README.md) -> ours and the causal-entropy weight.
@@ -93,9 +88,6 @@ def authors_runs() -> pd.DataFrame:
     return pd.concat([read_results(n) for n in RESULT_FILES], ignore_index=True)
 
 
-KEYS = ["task", "trajectories", "algo", "causal_entropy"]
-
-
 def reference_cells(ref: pd.DataFrame) -> pd.DataFrame:
     """Per cell: runs, and the mean and population std of the per-run means (Table 3's rule)."""
     g = ref.groupby(KEYS).mean_return
@@ -114,61 +106,6 @@ def reference_check(ref: pd.DataFrame, paper: pd.DataFrame) -> pd.DataFrame:
     same_std = cells["std_paper"].isna() | (cells["std"].round(2) == cells["std_paper"].round(2))
     cells["equal"] = (cells["mean"].round(2) == cells["mean_paper"].round(2)) & same_std
     return cells
-
-
-def versus_authors(ours: pd.DataFrame, ref: pd.DataFrame, paper: pd.DataFrame) -> pd.DataFrame:
-    """Per cell with runs on both sides: our runs against the authors', Welch and Mann-Whitney.
-
-    ``ours`` has a row per run of ours (``mean_return``); ``paper`` is ``paper_cells()`` (its
-    band).  Rows with no scipy installed carry no p-values.
-    """
-    try:
-        from scipy import stats
-    except ImportError:  # pragma: no cover - scipy comes with the stats extra
-        stats = None
-    rows = []
-    band = paper.set_index(KEYS)["band"]
-    for key, theirs in ref.groupby(KEYS):
-        mine = ours[(ours[KEYS] == pd.Series(key, index=KEYS)).all(axis=1)]
-        if mine.empty:
-            continue
-        a, b = mine.mean_return.astype(float).to_numpy(), theirs.mean_return.to_numpy()
-        welch = mwu = float("nan")
-        if stats is not None:
-            if len(a) > 1 and (a.std() > 0 or b.std() > 0):
-                with warnings.catch_warnings():
-                    # scipy warns when a sample's spread is tiny beside its mean, as when every
-                    # run reaches CartPole's 200: an exact zero variance, and a right p-value
-                    warnings.filterwarnings("ignore", "Precision loss", RuntimeWarning)
-                    welch = float(stats.ttest_ind(a, b, equal_var=False).pvalue)
-            if not (np.all(a == a[0]) and np.all(b == a[0])):  # two identical constants: no test
-                mwu = float(stats.mannwhitneyu(a, b, alternative="two-sided").pvalue)
-            else:
-                mwu = 1.0
-        cut = band.get(key, float("nan"))
-        rows.append(dict(zip(KEYS, key, strict=True)) | {
-            "runs (ours)": len(a), "ours": a.mean(), "runs (authors)": len(b),
-            "authors": b.mean(), "in band": bool(abs(a.mean() - b.mean()) <= cut),
-            "p (Welch)": welch, "p (Mann-Whitney)": mwu,
-            "verdict": _verdict(mwu),
-        })  # fmt: skip
-    return pd.DataFrame(rows)
-
-
-def _verdict(p: float) -> str:
-    if np.isnan(p):
-        return "no test"
-    return "differ (p < .05)" if p < 0.05 else "no evidence of a difference"
-
-
-def _fmt(df: pd.DataFrame) -> pd.DataFrame:
-    out = df.copy()
-    for c in out.columns:
-        if c.startswith("p ("):
-            out[c] = [("—" if np.isnan(v) else f"{v:.3f}") for v in out[c]]
-        elif c in ("ours", "authors", "mean", "std", "mean_paper", "std_paper"):
-            out[c] = [f"{v:,.2f}" for v in out[c]]
-    return out
 
 
 def expert_verdict(theirs_in: bool | None, ours_in: bool | None) -> str:
@@ -313,9 +250,13 @@ def authors_sections(results: Path, t3_ours: pd.DataFrame, ours_runs: pd.DataFra
     paper = paper_cells()
     check = reference_check(ref, paper)
     versus = versus_authors(ours_runs, ref, paper)
-    md_vs = write_table(out, "versus_authors", _fmt(versus)) if len(versus) else "No cell run."
+    md_vs = (
+        write_table(out, "versus_authors", fmt_pvalues(versus)) if len(versus) else "No cell run."
+    )
     same = versus_authors(theirs_data, ref, paper) if len(theirs_data) else pd.DataFrame()
-    md_same = write_table(out, "versus_authors_same_experts", _fmt(same)) if len(same) else ""
+    md_same = (
+        write_table(out, "versus_authors_same_experts", fmt_pvalues(same)) if len(same) else ""
+    )
     ent = entropy_test(ref)
     md_ent = write_table(out, "reacher_entropy_test_authors", ent) if len(ent) else ""
     lines += [

@@ -271,3 +271,30 @@ def test_diagnose_sets_the_first_k_among_the_datasets_draws(tmp_path):
     assert "verdict: algorithm; its dataset's first-k mean is at or above 50.0% of 4" in lines[3]
     (results / "data/hopper/meta.json").write_text(json.dumps({"demos_sha256": "new"}))
     assert "draws" not in diagnose(results, HOPPER, "gail", 4).splitlines()[4]  # earlier data
+
+
+def test_diagnose_tests_a_classic_cells_runs_against_the_authors_own(tmp_path):
+    # CartPole GAIL k=1: six runs at 200 and one collapsed, on ours and on the authors' data;
+    # the authors' own 7 runs (their raw results) all score 200
+    cartpole = get_task("cartpole")
+    for tree in (tmp_path, tmp_path / "authors"):
+        for seed, mean in enumerate([200.0] * 6 + [31.0]):
+            run = tree / "runs" / "cartpole" / "gail" / "trajs-1" / f"seed-{seed}"
+            run.mkdir(parents=True)
+            (run / "config.json").write_text(json.dumps({
+                "task": "cartpole", "algo": "gail", "trajectories": 1, "seed": seed,
+                "causal_entropy": 0.0, "algo_version": ALGO_VERSIONS["gail"],
+                **registry_config(cartpole, "gail", 0.0)}))  # fmt: skip
+            ev = {"returns": [mean] * 50, "lengths": [int(mean)] * 50, "mean": mean, "std": 0.0}
+            (run / "eval.json").write_text(json.dumps(ev))
+    (tmp_path / "authors/experts/cartpole").mkdir(parents=True)
+    lines = diagnose(tmp_path, cartpole, "gail", 1).splitlines()
+    ours = [x for x in lines if x.startswith("- ours against the authors' own 7 runs")]
+    assert len(ours) == 1 and ours[0].endswith(": no evidence of a difference")
+    theirs = next(x for x in lines if x.startswith("- on the authors' experts: 175.86 over 7"))
+    assert "; its runs against the authors' own 7 runs of the cell" in theirs
+    # a task the raw results do not cover gets no such line
+    assert not any(
+        "authors' own" in x
+        for x in diagnose(_results(tmp_path / "h"), HOPPER, "gail", 4).splitlines()
+    )

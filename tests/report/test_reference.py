@@ -5,14 +5,12 @@ import warnings
 
 import numpy as np
 import pandas as pd
-import pytest
 
 from imitate.registry.paper import paper_cells
 from imitate.report.reference import (
     authors_runs,
     reference_cells,
     reference_check,
-    versus_authors,
 )
 from imitate.report.study import entropy_test
 
@@ -33,35 +31,6 @@ def test_the_authors_runs_are_the_appendixs_table3():
 def test_the_papers_causal_entropy_test_reproduces_on_the_authors_runs():
     ent = entropy_test(authors_runs()).set_index(["dataset size", "λ"])
     assert float(ent.loc[(4, "0.001"), "p (λ beats λ=0)"]) < 0.05  # the paper's section 6
-
-
-def test_versus_authors_gives_each_cell_welch_and_mann_whitney():
-    ref = pd.DataFrame({"task": "cartpole", "trajectories": 1, "algo": "bc", "causal_entropy": 0.0,
-                        "mean_return": [10.0, 11.0, 12.0, 13.0]})  # fmt: skip
-    ours = ref.assign(mean_return=[20.0, 21.0, 22.0, 23.0])
-    paper = pd.DataFrame({"task": ["cartpole"], "trajectories": [1], "algo": ["bc"],
-                          "causal_entropy": [0.0], "band": [5.0]})  # fmt: skip
-    row = versus_authors(ours, ref, paper).iloc[0]
-    assert row["ours"] == 21.5 and row["authors"] == 11.5 and not row["in band"]
-    # all 4 of ours above all 4 of theirs: the exact two-sided U p is 2 / C(8, 4) = 1/35
-    assert row["p (Mann-Whitney)"] == pytest.approx(2 / 70)
-    # equal variances 5/3, difference 10: t = 10 / sqrt(2 * (5/3) / 4), 6 degrees of freedom
-    from scipy import stats
-
-    t = 10 / np.sqrt(2 * (5 / 3) / 4)
-    assert row["p (Welch)"] == pytest.approx(2 * stats.t.sf(t, 6))
-    assert row["verdict"] == "differ (p < .05)"
-    same = versus_authors(ref, ref.assign(mean_return=[200.0] * 4).iloc[:0], paper)
-    assert same.empty  # no runs of theirs: no row
-
-
-def test_identical_constant_cells_are_no_evidence_of_a_difference():
-    ref = pd.DataFrame({"task": "cartpole", "trajectories": 1, "algo": "fem", "causal_entropy": 0.0,
-                        "mean_return": [200.0] * 7})  # fmt: skip
-    paper = pd.DataFrame({"task": ["cartpole"], "trajectories": [1], "algo": ["fem"],
-                          "causal_entropy": [0.0], "band": [10.0]})  # fmt: skip
-    row = versus_authors(ref.iloc[:3], ref, paper).iloc[0]
-    assert row["p (Mann-Whitney)"] == 1.0 and np.isnan(row["p (Welch)"]) and row["in band"]
 
 
 def test_table3_on_the_authors_experts_lists_every_locomotion_gail_cell_with_a_verdict():
