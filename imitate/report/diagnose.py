@@ -274,8 +274,13 @@ def diagnose(results: Path, task: Task, algo: str, k: int, lam: float = 0.0,
         except (OSError, ValueError):
             lines.append(f"- {run.name}: no readable config.json")
             continue
-        if not (run / "eval.json").exists():
-            lines.append(f"- {run.name}: not finished")
+        try:
+            p = pd.read_csv(run / "progress.csv")
+        except (OSError, ValueError, pd.errors.EmptyDataError):
+            p = pd.DataFrame()
+        if not (run / "eval.json").exists():  # in flight: how far, and its curves so far
+            of = f" ({len(p)} of {cfg['trpo']['iterations']} iterations)" if "trpo" in cfg else ""
+            lines += [f"- {run.name}: not finished{of}", *(f"  - {x}" for x in _curves(p, None))]
             continue
         try:
             ev = json.loads((run / "eval.json").read_text())
@@ -291,22 +296,14 @@ def diagnose(results: Path, task: Task, algo: str, k: int, lam: float = 0.0,
         lines.append(f"- {run.name}{f' [STALE: {why}]' if why else ''}"
                      f"{f' (trained by {by})' if by else ''}: "
                      f"{_rollouts(ev, task.horizon)}")  # fmt: skip
-        try:
-            p = pd.read_csv(run / "progress.csv")
-        except (OSError, ValueError, pd.errors.EmptyDataError):
-            p = pd.DataFrame()
         lines += [f"  - {line}" for line in _curves(p, expert_gain(run / "progress.csv"))]
         lines += [f"  - {line}" for line in _components(run, results, task)]
         diffs = config_differences(cfg, today)
         lines.append("  - configuration: " + ("as the registry gives today (protocol)" if not diffs
                                               else "differs from the registry: "
                                               + "; ".join(diffs)))  # fmt: skip
-    lines.insert(
-        2,
-        _cell(results, task.name, algo, k, lam, means, stds, t1)
-        if means
-        else "- ours: no finished run of the current code and dataset",
-    )
+    lines.insert(2, _cell(results, task.name, algo, k, lam, means, stds, t1) if means
+                 else "- ours: no finished run of the current code and dataset")  # fmt: skip
     if means:
         vs = versus_text(means, task.name, algo, k, lam)
         lines[3:3] = ([f"- ours {vs}"] if vs else []) + _on_other_experts(

@@ -298,3 +298,21 @@ def test_diagnose_tests_a_classic_cells_runs_against_the_authors_own(tmp_path):
         "authors' own" in x
         for x in diagnose(_results(tmp_path / "h"), HOPPER, "gail", 4).splitlines()
     )
+
+
+def test_diagnose_shows_a_run_in_flight_how_far_it_has_come(tmp_path):
+    # seed-3 of the Hopper cell has no eval.json: in flight, 50 of its iterations written
+    results = _results(tmp_path)
+    run = results / "runs/hopper/gail/trajs-4/seed-3"
+    it = np.arange(50)
+    pd.DataFrame({"iter": it, "return_mean": 2.0 * it, "entropy": 3.0 - it / 50,
+                  "budget_eval_mean": np.where(it % 25 == 24, 7.0 * it, np.nan)}).to_csv(
+        run / "progress.csv", index=False)  # fmt: skip
+    budget = registry_config(HOPPER, "gail", 0.0)["trpo"]["iterations"]
+    lines = diagnose(results, HOPPER, "gail", 4).splitlines()
+    at = lines.index(f"- seed-3: not finished (50 of {budget} iterations)")
+    assert lines[at + 1] == "  - budget curve (10 deterministic episodes): it24=168.0, it49=343.0"
+    assert lines[at + 2].startswith("  - batch return: it4=8.0, ")
+    assert lines[at + 3] == "  - policy entropy: 3.00 -> 2.02"
+    # its numbers are not the cell's: the two finished current runs still make it
+    assert "over 2 runs" in lines[2]
