@@ -46,8 +46,9 @@ from imitate.learn.nets import make_policy
 from imitate.registry.authors import AUTHORS_EXPERTS, source_results
 from imitate.registry.paper import paper_cells
 from imitate.registry.tasks import UnknownTaskError, get_task
-from imitate.report.reference import authors_runs, versus_authors
+from imitate.report.reference import authors_runs
 from imitate.report.tables import markdown_table
+from imitate.report.versus import versus_authors
 from imitate.sim.samplers import sampler_config
 from imitate.stages.demos import Demos, dataset_file, load_demos
 from imitate.stages.imitation import train_and_evaluate_bc
