@@ -4,6 +4,7 @@ import csv
 import json
 import shutil
 from datetime import datetime, timedelta
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -282,6 +283,17 @@ def test_in_flight_lists_every_expert_sources_unfinished_runs(tmp_path):
     (finished / "eval.json").write_text("{}")
     listed = CliRunner().invoke(app, ["in-flight", "--results", str(tmp_path)])
     assert listed.exit_code == 0 and listed.output.split() == want
+    # --progress: the report's in-flight table, one per source with runs in flight
+    (Path(want[1]).parent / "config.json").write_text(json.dumps(
+        {"task": "hopper", "algo": "gail", "trajectories": 4, "seed": 0,
+         "trpo": {"iterations": 501}}))  # fmt: skip
+    (Path(want[1]).parent / "progress.csv").write_text("iter,budget_eval_mean\n0,nan\n1,12.5\n")
+    shown = CliRunner().invoke(app, ["in-flight", "--results", str(tmp_path), "--progress"])
+    assert shown.exit_code == 0 and "checkpoint.pt" not in shown.output
+    blocks = shown.output.strip().split("\n\n")
+    assert [b.splitlines()[0] for b in blocks] == [f"{tmp_path}:", f"{tmp_path / 'authors'}:",
+                                                   f"{tmp_path / 'paper-recipe'}:"]  # fmt: skip
+    assert "| hopper | GAIL k=4 seed 0 | 2 of 501 | 12.50 |  |" in blocks[1]
     # a mistyped --results is an error, not an empty list that commits nothing
     missing = CliRunner().invoke(app, ["in-flight", "--results", str(tmp_path / "nope")])
     assert missing.exit_code == 1 and missing.output.startswith("error: results directory ")

@@ -281,13 +281,19 @@ def _core_hours(hours: float, unestimated: int) -> str:
 
 
 @clean_errors
-def in_flight_cmd(results: ResultsOpt = Path("results")) -> None:
+def in_flight_cmd(
+    results: ResultsOpt = Path("results"),
+    progress: Annotated[bool, typer.Option(
+        "--progress", help="Instead: how far each run has come, a table per source.",
+        metavar="")] = False,
+) -> None:  # fmt: skip
     """Print the checkpoint of every unfinished imitation run, one path a line.
 
     Run checkpoints are git-ignored (a finished run deletes its own); before a machine stops,
     ``git add -f $(imitate in-flight)`` commits those of runs in flight, so that the next
     ``run-all`` resumes them bit-identically.  The runs of the other expert sources
-    (``RESULTS/authors``, ``RESULTS/paper-recipe``) are listed too.
+    (``RESULTS/authors``, ``RESULTS/paper-recipe``) are listed too.  ``--progress``: the
+    report's in-flight table instead (iterations done, last score, the revisions that ran it).
 
     Example: ``git add -f $(imitate in-flight)``
     """
@@ -297,5 +303,13 @@ def in_flight_cmd(results: ResultsOpt = Path("results")) -> None:
     if not results.is_dir():  # a mistyped --results would otherwise list nothing, silently
         raise ImitateError(f"results directory {results} does not exist")
     for root in dict.fromkeys(expert_results(results, source) for source in EXPERT_SOURCES):
+        if progress:
+            from imitate.report.accounting import in_flight_table
+            from imitate.report.tables import markdown_table
+
+            table = in_flight_table(root, "runs*")
+            if len(table):
+                typer.echo(f"{root}:\n{markdown_table(table)}\n")
+            continue
         for ckpt in unfinished_checkpoints(root):
             typer.echo(str(ckpt))
