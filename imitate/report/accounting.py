@@ -161,6 +161,11 @@ def _config_and_progress(d: Path) -> tuple[dict[str, Any], pd.DataFrame]:
     return cfg, prog
 
 
+def iterations_done(cfg: dict[str, Any], prog: pd.DataFrame) -> str:
+    """``"N of M iterations"``: a run's progress rows against its budget (``?`` if unrecorded)."""
+    return f"{len(prog)} of {cfg.get('trpo', {}).get('iterations', '?')} iterations"
+
+
 def in_flight_cells(results: Path, root: str = "runs") -> dict[tuple[str, str, int], str]:
     """Per Table 3 cell (λ = 0) with imitation runs in flight: ``(task, algo, k) -> text``.
 
@@ -177,9 +182,8 @@ def in_flight_cells(results: Path, root: str = "runs") -> dict[tuple[str, str, i
         episodes = cfg.get("budget_eval", {}).get("episodes")
         over = f" ({episodes} episodes)" if episodes else ""
         score = f", last budget-curve score {float(last.iloc[-1]):.2f}{over}" if len(last) else ""
-        budget = cfg.get("trpo", {}).get("iterations", "?")
         key = (str(cfg["task"]), str(cfg["algo"]), int(cfg["trajectories"]))
-        runs.setdefault(key, []).append((len(prog), f"{len(prog)} of {budget} iterations{score}"))
+        runs.setdefault(key, []).append((len(prog), f"{iterations_done(cfg, prog)}{score}"))
     out = {}
     for key, each in runs.items():
         text = max(each, key=lambda r: r[0])[1]  # the furthest; the first of equals
@@ -214,7 +218,7 @@ def in_flight_table(results: Path, root: str = "runs") -> pd.DataFrame:
             f"seed {cfg.get('seed', d.name.removeprefix('seed-'))}")  # fmt: skip
         rows.append({
             "task": cfg.get("task", d.name if expert else d.parts[-4]), "run": what,
-            "iterations done": f"{len(prog)} of {cfg.get('trpo', {}).get('iterations', '?')}",
+            "iterations done": iterations_done(cfg, prog).removesuffix(" iterations"),
             "last score": round(float(last.iloc[-1]), 2) if len(last) else "",
             "trained by": describe(cfg.get("trained_by") or [], "{rev} (from {it})"),
         })  # fmt: skip

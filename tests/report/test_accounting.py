@@ -2,7 +2,9 @@
 
 import json
 
-from imitate.report.accounting import in_flight_cells
+import pandas as pd
+
+from imitate.report.accounting import in_flight_cells, iterations_done
 
 
 def test_in_flight_cells_name_the_furthest_run_of_each_cell(tmp_path):
@@ -29,3 +31,10 @@ def test_in_flight_cells_name_the_furthest_run_of_each_cell(tmp_path):
         "budget-curve score 8868.44 (10 episodes)",
         ("humanoid", "gail", 160): "in flight: 1 of 1501 iterations",
     }
+
+
+def test_iterations_done_counts_progress_rows_against_the_recorded_budget():
+    prog = pd.DataFrame({"iteration": [0, 1, 2]})
+    assert iterations_done({"trpo": {"iterations": 501}}, prog) == "3 of 501 iterations"
+    # a config without its budget (an unreadable or older file) still says how far it came
+    assert iterations_done({}, pd.DataFrame()) == "0 of ? iterations"
