@@ -288,12 +288,16 @@ def test_in_flight_lists_every_expert_sources_unfinished_runs(tmp_path):
         {"task": "hopper", "algo": "gail", "trajectories": 4, "seed": 0,
          "trpo": {"iterations": 501}}))  # fmt: skip
     (Path(want[1]).parent / "progress.csv").write_text("iter,budget_eval_mean\n0,nan\n1,12.5\n")
+    # 499 iterations left at 1.5 s an iteration: 12 min
+    (Path(want[1]).parent / "timing.csv").write_text(
+        "iter,sample_s,update_s,steps_per_s\n0,1.0,0.5,0\n1,1.0,0.5,0\n"
+    )
     shown = CliRunner().invoke(app, ["in-flight", "--results", str(tmp_path), "--progress"])
     assert shown.exit_code == 0 and "checkpoint.pt" not in shown.output
     blocks = shown.output.strip().split("\n\n")
     assert [b.splitlines()[0] for b in blocks] == [f"{tmp_path}:", f"{tmp_path / 'authors'}:",
                                                    f"{tmp_path / 'paper-recipe'}:"]  # fmt: skip
-    assert "| hopper | GAIL k=4 seed 0 | 2 of 501 | 12.50 |  |" in blocks[1]
+    assert "| hopper | GAIL k=4 seed 0 | 2 of 501 | 12.50 | 12 min |  |" in blocks[1]
     # a mistyped --results is an error, not an empty list that commits nothing
     missing = CliRunner().invoke(app, ["in-flight", "--results", str(tmp_path / "nope")])
     assert missing.exit_code == 1 and missing.output.startswith("error: results directory ")

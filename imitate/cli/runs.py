@@ -293,7 +293,8 @@ def in_flight_cmd(
     ``git add -f $(imitate in-flight)`` commits those of runs in flight, so that the next
     ``run-all`` resumes them bit-identically.  The runs of the other expert sources
     (``RESULTS/authors``, ``RESULTS/paper-recipe``) are listed too.  ``--progress``: the
-    report's in-flight table instead (iterations done, last score, the revisions that ran it).
+    report's in-flight table instead (iterations done, last score, time left at the latest
+    pace, the revisions that ran it).
 
     Example: ``git add -f $(imitate in-flight)``
     """

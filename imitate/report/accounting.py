@@ -12,6 +12,7 @@ from imitate.registry.algorithms import display
 from imitate.registry.tasks import ALGOS, TASKS, table3_variants
 from imitate.store.lineage import cpu_of, describe
 from imitate.store.runs import unfinished_checkpoints
+from imitate.store.timings import recent_seconds_per_iteration
 
 
 def cost_table(results: Path, runs: pd.DataFrame) -> pd.DataFrame:
@@ -166,6 +167,21 @@ def iterations_done(cfg: dict[str, Any], prog: pd.DataFrame) -> str:
     return f"{len(prog)} of {cfg.get('trpo', {}).get('iterations', '?')} iterations"
 
 
+def time_left(d: Path, cfg: dict[str, Any], prog: pd.DataFrame) -> str:
+    """About how long a run in flight still needs, at the pace of its latest iterations.
+
+    The iterations left of the budget at ``recent_seconds_per_iteration`` (the median of its
+    latest ``RECENT_ITERATIONS``, as the dry run projects it): the pace of the machine, and of
+    whatever ran beside it, that ran its latest stretch.  Empty where either is unknown.
+    """
+    budget = cfg.get("trpo", {}).get("iterations")
+    per = recent_seconds_per_iteration(d)
+    if not isinstance(budget, int) or per is None:
+        return ""
+    s = max(budget - len(prog), 0) * per
+    return f"{s / 3600:.1f} h" if s >= 5400 else f"{s / 60:.0f} min"
+
+
 def in_flight_cells(results: Path, root: str = "runs") -> dict[tuple[str, str, int], str]:
     """Per Table 3 cell (λ = 0) with imitation runs in flight: ``(task, algo, k) -> text``.
 
@@ -200,7 +216,8 @@ def in_flight_table(results: Path, root: str = "runs") -> pd.DataFrame:
 
     What ``run-all`` resumes next (``imitate in-flight`` lists the same runs' checkpoints): the
     iterations done of the budget, the last score (a run's last budget-curve evaluation; an
-    expert's last training-batch return), and the revisions that trained it (``trained_by``).
+    expert's last training-batch return), the time left at its latest pace (``time_left``)
+    and the revisions that trained it (``trained_by``).
     """
     rows: list[dict[str, Any]] = []
     experts = [c for c in sorted((results / "experts").glob("*/checkpoint.pt"))
@@ -220,6 +237,7 @@ def in_flight_table(results: Path, root: str = "runs") -> pd.DataFrame:
             "task": cfg.get("task", d.name if expert else d.parts[-4]), "run": what,
             "iterations done": iterations_done(cfg, prog).removesuffix(" iterations"),
             "last score": round(float(last.iloc[-1]), 2) if len(last) else "",
+            "time left": time_left(d, cfg, prog),
             "trained by": describe(cfg.get("trained_by") or [], "{rev} (from {it})"),
         })  # fmt: skip
     return pd.DataFrame(rows)

@@ -4,7 +4,7 @@ import json
 
 import pandas as pd
 
-from imitate.report.accounting import in_flight_cells, iterations_done
+from imitate.report.accounting import in_flight_cells, iterations_done, time_left
 
 
 def test_in_flight_cells_name_the_furthest_run_of_each_cell(tmp_path):
@@ -38,3 +38,18 @@ def test_iterations_done_counts_progress_rows_against_the_recorded_budget():
     assert iterations_done({"trpo": {"iterations": 501}}, prog) == "3 of 501 iterations"
     # a config without its budget (an unreadable or older file) still says how far it came
     assert iterations_done({}, pd.DataFrame()) == "0 of ? iterations"
+
+
+def test_time_left_is_the_iterations_left_at_the_median_pace_of_the_latest_25(tmp_path):
+    rows = [f"{i},{1.0 if i < 5 else 3.0},1.0,0" for i in range(30)]  # the first 5 faster
+    (tmp_path / "timing.csv").write_text("iter,sample_s,update_s,steps_per_s\n" + "\n".join(rows))
+    cfg, prog = {"trpo": {"iterations": 130}}, pd.DataFrame({"iter": range(30)})
+    # the latest 25 rows take 4 s each: 100 iterations left -> 400 s
+    assert time_left(tmp_path, cfg, prog) == "7 min"
+    assert time_left(tmp_path, {"trpo": {"iterations": 2030}}, prog) == "2.2 h"  # 8000 s
+    assert time_left(tmp_path, {"trpo": {"iterations": 30}}, prog) == "0 min"
+    # no budget, no timing file, or a torn one: nothing to project
+    assert time_left(tmp_path, {}, prog) == ""
+    (tmp_path / "timing.csv").write_text("iter,sam")
+    assert time_left(tmp_path, cfg, prog) == ""
+    assert time_left(tmp_path / "none", cfg, prog) == ""

@@ -149,9 +149,10 @@ def test_write_report_tables_figures_readme(tmp_path):
     rows = pd.read_csv(out / "in_flight.csv", dtype=str, keep_default_na=False).to_dict("records")
     assert rows == [
         {"task": "hopper", "run": "GAIL k=25 seed 0", "iterations done": "3 of 10",
-         "last score": "1234.5", "trained by": "aaaaaaa (from 0), bbbbbbb (from 2)"},
+         "last score": "1234.5", "time left": "",
+         "trained by": "aaaaaaa (from 0), bbbbbbb (from 2)"},
         {"task": "reacher", "run": "gail-ent0.01 k=11 seed 3", "iterations done": "0 of ?",
-         "last score": "", "trained by": ""},
+         "last score": "", "time left": "", "trained by": ""},
     ]  # fmt: skip
     for name in ("table1", "table2", "table3_layout"):
         for ext in ("md", "csv", "tex"):
