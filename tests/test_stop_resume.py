@@ -302,3 +302,7 @@ def test_in_flight_lists_every_expert_sources_unfinished_runs(tmp_path):
     missing = CliRunner().invoke(app, ["in-flight", "--results", str(tmp_path / "nope")])
     assert missing.exit_code == 1 and missing.output.startswith("error: results directory ")
     assert len(missing.output.strip().splitlines()) == 1
+    # and a file given for it says so
+    a_file = CliRunner().invoke(app, ["in-flight", "--results", want[0]])
+    assert a_file.exit_code == 1
+    assert a_file.output == f"error: results directory {want[0]} is not a directory\n"

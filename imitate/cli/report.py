@@ -111,9 +111,8 @@ def report_cmd(
     from imitate.report.writer import write_report
 
     if not results.is_dir():
-        raise ImitateError(
-            f"results directory {results} does not exist: run `imitate run-all` first"
-        )
+        what = "is not a directory" if results.exists() else "does not exist"
+        raise ImitateError(f"results directory {results} {what}: run `imitate run-all` first")
     if not any((results / d).is_dir() for d in ("runs", "experts", "data", runs)):
         raise ImitateError(
             f"{results} holds no experts, datasets or runs yet: run `imitate run-all` first"

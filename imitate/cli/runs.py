@@ -302,7 +302,8 @@ def in_flight_cmd(
     from imitate.store.runs import unfinished_checkpoints
 
     if not results.is_dir():  # a mistyped --results would otherwise list nothing, silently
-        raise ImitateError(f"results directory {results} does not exist")
+        what = "is not a directory" if results.exists() else "does not exist"
+        raise ImitateError(f"results directory {results} {what}")
     for root in dict.fromkeys(expert_results(results, source) for source in EXPERT_SOURCES):
         if progress:
             from imitate.report.accounting import in_flight_table

@@ -220,6 +220,9 @@ def test_report_on_missing_directory(tmp_path):
     r = CliRunner().invoke(app, ["report", "--results", str(tmp_path / "empty")])
     assert r.exit_code == 1 and "holds no experts, datasets or runs yet" in r.output
     assert "run `imitate run-all` first" in r.output and not (tmp_path / "empty/report").exists()
+    (tmp_path / "a-file").write_text("")
+    r = CliRunner().invoke(app, ["report", "--results", str(tmp_path / "a-file")])
+    assert r.exit_code == 1 and "a-file is not a directory" in r.output
 
 
 def test_a_bad_bootstrap_resample_count_is_one_line_and_writes_nothing(tmp_path, monkeypatch):
