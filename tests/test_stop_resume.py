@@ -256,8 +256,9 @@ def test_no_finished_run_keeps_its_checkpoint_in_git():
     repo = Path(__file__).resolve().parent.parent
     try:
         tracked = subprocess.run(
-            ["git", "ls-files", "results/runs"], cwd=repo, capture_output=True, text=True
-        ).stdout.split()
+            ["git", "ls-files", "results/runs", "results/*/runs"],  # every expert source
+            cwd=repo, capture_output=True, text=True,
+        ).stdout.split()  # fmt: skip
     except OSError:
         pytest.skip("no git")
     if not tracked:
