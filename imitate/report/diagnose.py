@@ -21,7 +21,7 @@ import pandas as pd
 
 from imitate.registry.algorithms import display
 from imitate.registry.tasks import ALGO_VERSIONS, Task, get_task
-from imitate.report.accounting import iterations_done
+from imitate.report.accounting import iterations_done, time_left
 from imitate.report.dataset_draws import bc_draws_lines
 from imitate.report.tables import expert_gain
 from imitate.report.versus import versus_text
@@ -280,7 +280,9 @@ def diagnose(results: Path, task: Task, algo: str, k: int, lam: float = 0.0,
         except (OSError, ValueError, pd.errors.EmptyDataError):
             p = pd.DataFrame()
         if not (run / "eval.json").exists():  # in flight: how far, and its curves so far
-            of = f" ({iterations_done(cfg, p)})" if "trpo" in cfg else ""
+            left = time_left(run, cfg, p)  # "" without a timing.csv
+            pace = f"; {left} left at its latest pace" if left else ""
+            of = f" ({iterations_done(cfg, p)}{pace})" if "trpo" in cfg else ""
             lines += [f"- {run.name}: not finished{of}", *(f"  - {x}" for x in _curves(p, None))]
             continue
         try:

@@ -316,3 +316,9 @@ def test_diagnose_shows_a_run_in_flight_how_far_it_has_come(tmp_path):
     assert lines[at + 3] == "  - policy entropy: 3.00 -> 2.02"
     # its numbers are not the cell's: the two finished current runs still make it
     assert "over 2 runs" in lines[2]
+    # with its timing, how long it still needs at its latest pace
+    pd.DataFrame({"iter": it, "sample_s": 3.0, "update_s": 1.0, "steps_per_s": 0.0}).to_csv(
+        run / "timing.csv", index=False)  # fmt: skip
+    assert budget == 501  # 451 iterations left at 4 s each: 1,804 s
+    assert ("- seed-3: not finished (50 of 501 iterations; 30 min left at its latest pace)"
+            in diagnose(results, HOPPER, "gail", 4).splitlines())  # fmt: skip
