@@ -181,6 +181,13 @@ def positive(name: str, value: int | None) -> None:
         raise ImitateError(f"{name} must be positive, got {value}")
 
 
+def results_dir(results: Path, hint: str = "") -> None:
+    """Refuse a ``--results`` that is a file or missing (a mistyped one would list nothing)."""
+    if not results.is_dir():
+        what = "is not a directory" if results.exists() else "does not exist"
+        raise ImitateError(f"results directory {results} {what}{hint}")
+
+
 def non_negative(name: str, value: int) -> None:
     """Refuse a seed below 0 (numpy's generators take none, and ``seed--1`` is no run dir)."""
     if value < 0:

@@ -15,6 +15,7 @@ from imitate.cli.options import (
     clean_errors,
     expert_results,
     positive,
+    results_dir,
 )
 from imitate.store.runs import ImitateError
 
@@ -110,9 +111,7 @@ def report_cmd(
     from imitate.report.verdict import write_readme_block
     from imitate.report.writer import write_report
 
-    if not results.is_dir():
-        what = "is not a directory" if results.exists() else "does not exist"
-        raise ImitateError(f"results directory {results} {what}: run `imitate run-all` first")
+    results_dir(results, ": run `imitate run-all` first")
     if not any((results / d).is_dir() for d in ("runs", "experts", "data", runs)):
         raise ImitateError(
             f"{results} holds no experts, datasets or runs yet: run `imitate run-all` first"

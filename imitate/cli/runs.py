@@ -27,6 +27,7 @@ from imitate.cli.options import (
     parse_sizes,
     parse_until,
     positive,
+    results_dir,
     task_with_budget,
 )
 from imitate.store.runs import ImitateError
@@ -301,9 +302,7 @@ def in_flight_cmd(
     from imitate.registry.authors import EXPERT_SOURCES
     from imitate.store.runs import unfinished_checkpoints
 
-    if not results.is_dir():  # a mistyped --results would otherwise list nothing, silently
-        what = "is not a directory" if results.exists() else "does not exist"
-        raise ImitateError(f"results directory {results} {what}")
+    results_dir(results)
     for root in dict.fromkeys(expert_results(results, source) for source in EXPERT_SOURCES):
         if progress:
             from imitate.report.accounting import in_flight_table

@@ -1,13 +1,13 @@
 """``imitate diagnose``: what one Table 3 cell's runs did, for a cell outside the paper's band.
 
 A cell outside the band gets a diagnosis, never a tuned hyperparameter.  The items the band
-rule names: the cell beside the paper's (band, scaled), the true returns
-of the first k dataset trajectories the algorithm saw, and per run its evaluation rollouts (how
-many end early), budget curve, training-batch return and its gain over the last 100 iterations,
-policy entropy, discriminator accuracies (GAIL) and how its configuration differs from the one
-the registry gives today (docs/protocol.md); and, where another expert source's tree has the
-task (``results/authors/``, ``results/paper-recipe/``), the cell on its data beside ours with
-the decision rule's verdict (``reference.expert_verdict``).  Reads ``results`` only.
+rule names: the cell beside the paper's (band, scaled), the true returns of the first k dataset
+trajectories the algorithm saw, and per run its evaluation rollouts (how many end early), budget
+curve, training-batch return and its gain over the last 100 iterations, policy entropy,
+discriminator accuracies (GAIL) and how its configuration differs from the registry's today
+(docs/protocol.md); and, where another expert source's tree has the task (``results/authors/``,
+``results/paper-recipe/``), the cell on its data beside ours with the decision rule's verdict
+(``reference.expert_verdict``).  Reads ``results`` only.
 """
 
 from __future__ import annotations
@@ -30,8 +30,7 @@ from imitate.stages.imitation import run_dir
 from imitate.store.lineage import describe
 from imitate.store.runs import ImitateError, dataset_digest, recorded_staleness
 
-DISC_FROM = 25
-"""Discriminator accuracies are summarised from this iteration on (the first ones are noise)."""
+DISC_FROM = 25  # discriminator accuracies are summarised from here on (the first ones are noise)
 
 
 def _first_k(results: Path, task: Task, k: int) -> str:
@@ -280,8 +279,8 @@ def diagnose(results: Path, task: Task, algo: str, k: int, lam: float = 0.0,
         except (OSError, ValueError, pd.errors.EmptyDataError):
             p = pd.DataFrame()
         if not (run / "eval.json").exists():  # in flight: how far, and its curves so far
-            left = time_left(run, cfg, p)  # "" without a timing.csv
-            pace = f"; {left} left at its latest pace" if left else ""
+            left = time_left(run, cfg, p) if "trpo" in cfg else ""  # BC: no iteration budget
+            pace = f"; {left} left at its latest pace" if left else ""  # "" without a timing.csv
             of = f" ({iterations_done(cfg, p)}{pace})" if "trpo" in cfg else ""
             lines += [f"- {run.name}: not finished{of}", *(f"  - {x}" for x in _curves(p, None))]
             continue
